@@ -35,13 +35,15 @@ class Vehicle:
 
     @classmethod
     def from_table(cls, name, table):
-        """Build from a ``[vehicles.NAME]`` table of campaign.toml (kN -> N)."""
+        """Build from a ``[vehicles.NAME]`` table of campaign.toml (``axle_load_kN``, converted to N)
+        or from the campaign file's vehicle table (``axle_load_N``)."""
         pos = tuple(float(p) for p in table["axle_positions_m"])
         if len(pos) == 0 or any(b < a for a, b in zip(pos, pos[1:])):
             raise ValueError(f"vehicle {name}: axle_positions_m must be a non-empty increasing list")
         overhang = float(table.get("front_overhang_m", 0.0))
         length = float(table.get("length_m", overhang + pos[-1] + overhang))
-        return cls(name, pos, float(table.get("axle_load_kN", float("nan"))) * 1e3, overhang, length)
+        load = table["axle_load_N"] if "axle_load_N" in table else table.get("axle_load_kN", float("nan")) * 1e3
+        return cls(name, pos, float(load), overhang, length)
 
 
 def parse_consist(text: str, known) -> list[str]:

@@ -1,0 +1,144 @@
+"""Opening and saving campaign files (netCDF4 read as an ``xarray.DataTree``).
+
+Saving is atomic: the tree is written to a temporary file beside the target
+and renamed over it, so a reader never sees a half-written campaign and a
+failure leaves the previous file untouched.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .errors import CampaignFileError, SchemaError
+from .layout import PASSAGES
+
+
+def open_campaign(path, chunks=None) -> xr.DataTree:
+    """Open a campaign file lazily.
+
+    ``chunks`` is handed to xarray: ``None`` gives lazily indexed arrays
+    (nothing is read until asked), a dict such as ``{"time": 2**20}`` gives
+    dask arrays so that analyses can stream over a campaign larger than
+    memory.  The time coordinate stays float seconds since ``start_time``
+    (``decode_times=False``).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CampaignFileError(f"{path}: no such file")
+    with open(path, "rb") as fh:
+        magic = fh.read(8)
+    if not magic.startswith(b"\x89HDF\r\n\x1a\n"):
+        raise CampaignFileError(f"{path}: not a netCDF4 campaign file")
+    try:
+        return xr.open_datatree(path, engine="netcdf4", decode_times=False, chunks=chunks)
+    except (OSError, ValueError) as exc:
+        raise CampaignFileError(f"{path}: cannot be opened as a campaign ({exc})") from None
+
+
+def _temporary_beside(path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".tmp-")
+    os.close(fd)
+    return Path(tmp)
+
+
+def save_campaign(tree: xr.DataTree, path, check: bool = True) -> Path:
+    """Write ``tree`` to ``path`` atomically (temporary file, then rename).
+
+    With ``check`` the tree is validated first and :class:`SchemaError`
+    (listing every problem) is raised before anything is written.
+    """
+    from .validate import validate
+
+    path = Path(path)
+    if check:
+        problems = validate(tree)
+        if problems:
+            raise SchemaError(problems)
+    tmp = _temporary_beside(path)
+    try:
+        tree.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _copy_group(src, dst, skip, slice_len=1 << 20):
+    """Copy a netCDF4 group tree raw (no masking or scaling), slice by slice."""
+    dst.setncatts({k: src.getncattr(k) for k in src.ncattrs()})
+    for name, dim in src.dimensions.items():
+        dst.createDimension(name, None if dim.isunlimited() else len(dim))
+    for name, var in src.variables.items():
+        var.set_auto_maskandscale(False)
+        kw = {}
+        chunking = var.chunking()
+        if chunking == "contiguous":
+            kw["contiguous"] = True
+        elif chunking:
+            kw["chunksizes"] = chunking
+        filters = var.filters() or {}
+        if filters.get("zlib"):
+            kw.update(zlib=True, complevel=filters.get("complevel", 4), shuffle=filters.get("shuffle", False))
+        attrs = {k: var.getncattr(k) for k in var.ncattrs()}
+        fill = attrs.pop("_FillValue", None)
+        out = dst.createVariable(name, var.datatype, var.dimensions, fill_value=fill, **kw)
+        out.set_auto_maskandscale(False)
+        out.setncatts(attrs)
+        if var.ndim == 0:
+            out.assignValue(var.getValue())
+        elif var.ndim == 1 or var.dtype == str:
+            for a in range(0, var.shape[0] or 0, slice_len):
+                out[a: a + slice_len] = var[a: a + slice_len]
+        else:
+            step = max(1, slice_len // max(1, int(np.prod(var.shape[1:]))))
+            for a in range(0, var.shape[0], step):
+                out[a: a + step] = var[a: a + step]
+    for name, grp in src.groups.items():
+        if f"{grp.path}" in skip:
+            continue
+        _copy_group(grp, dst.createGroup(name), skip, slice_len)
+
+
+def write_passages(path, passages: xr.Dataset) -> Path:
+    """Replace the ``/passages`` group of the campaign file ``path`` atomically.
+
+    HDF5 cannot delete a group in place, so every other group is copied raw,
+    slice by slice (memory stays bounded), to a temporary file beside the
+    original; the new ``/passages`` is added and the copy renamed over the
+    original.  ``passages`` is usually built by
+    :func:`data_schema.build.passages_dataset`; it is validated first (and
+    :class:`SchemaError` raised) against the file's vehicle types.
+    """
+    import netCDF4
+
+    from .validate import validate_passages
+
+    path = Path(path)
+    if not path.is_file():
+        raise CampaignFileError(f"{path}: no such file")
+    with netCDF4.Dataset(path, "r") as src:
+        vehicles = None
+        if "vehicles" in src.groups and "vehicle" in src.groups["vehicles"].variables:
+            vehicles = set(str(v) for v in src.groups["vehicles"].variables["vehicle"][:])
+        problems = validate_passages(passages, vehicles)
+        if problems:
+            raise SchemaError(problems)
+        tmp = _temporary_beside(path)
+        try:
+            with netCDF4.Dataset(tmp, "w", format="NETCDF4") as dst:
+                _copy_group(src, dst, {f"/{PASSAGES}"})
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+    try:
+        passages.to_netcdf(tmp, mode="a", group=PASSAGES, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path

@@ -1,0 +1,335 @@
+"""Contact force kernels: linear spring-dashpot-slider (Eqs. 5-14).
+
+For a contact with overlap ``delta`` (m), unit normal ``n`` and relative
+velocity of the contact point ``v_rel`` (m/s, normal part ``v_n``,
+tangential part ``v_t``):
+
+* normal force (Eqs. 8, 11): ``F_n = k_n delta + 2 beta_n sqrt(m_c k_n) v_n``,
+  applied in full (PFC's default dashpot mode: just before separation the
+  total can be slightly tensile; this is what gives the closed-form
+  restitution ``e = exp(-beta pi / sqrt(1 - beta^2))``); the friction and
+  rolling limits use ``max(F_n, 0)``;
+* shear spring (Eq. 9), kept as contact history: each step the stored force
+  is first rotated with the contact frame (projected onto the new tangent
+  plane, magnitude kept), then incremented, ``F_s <- F_s - k_s v_t dt``;
+* shear dashpot (Eq. 12): ``F_s^d = -2 beta_s sqrt(m_c k_s) v_t``;
+* Coulomb slip (Eq. 10): if ``|F_s| > mu F_n`` the spring is scaled back to
+  ``mu F_n`` and the shear dashpot is off (sliding);
+* rolling resistance (optional, elastic-plastic spring): moment
+  ``M_r <- M_r - k_r w_roll dt`` limited to ``mu_r R_eff F_n``.
+
+Energy bookkeeping per step (Eqs. 20-23), accumulated per sphere
+``e_acc[i, :]`` = (dashpot, friction, rolling, local damping), in J:
+
+* dashpot: ``(F_n^d v_n + c_s |v_t|^2) dt`` (Eq. 23, ``F^d . delta_dot dt``);
+* friction: the average shear force times the slip increment (Eq. 21),
+  ``<F_s> dx_s = (|F_trial| + mu F_n)/2 * (|F_trial| - mu F_n)/k_s``;
+* rolling: the same for the rolling spring.
+
+The normal spring force ``k_n delta`` is stored per contact so that the
+strain energy of Eq. 17 can be computed at any time.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .geometry import closest_point
+from .materials import (LAW_BETA_N, LAW_BETA_S, LAW_EC, LAW_KN, LAW_KR_FACTOR, LAW_KS,
+                        LAW_KSTAR, LAW_MODE, LAW_MU, LAW_MU_R)
+
+E_DASHPOT, E_FRICTION, E_ROLLING, E_LOCAL = 0, 1, 2, 3
+NHIST = 6
+
+
+@nb.njit(cache=True, inline="always")
+def stiffness(table, a, b, ra, rb):
+    """(kn, ks) of the law between materials a and b for radii ra, rb (rb=0:
+    wall), Eqs. 13-14 when the law is given by a modulus."""
+    if table[a, b, LAW_MODE] == 1.0:
+        rmin = ra if rb <= 0.0 else min(ra, rb)
+        kn = math.pi * rmin * rmin * table[a, b, LAW_EC] / (ra + rb)
+        return kn, kn / table[a, b, LAW_KSTAR]
+    return table[a, b, LAW_KN], table[a, b, LAW_KS]
+
+
+@nb.njit(cache=True, inline="always")
+def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
+             wr0, wr1, wr2, reff, hist, hrow, dt, eacc, ie):
+    """Force (on the body the normal points towards) and rolling moment of one
+    contact.  ``n`` points from the other body to this one, ``v_r`` is this
+    body's contact-point velocity relative to the other's, ``w_r`` the
+    relative angular velocity.  Returns (F0, F1, F2, M0, M1, M2, kn*delta)."""
+    kn, ks = stiffness(table, a, b, ra, rb)
+    mu = table[a, b, LAW_MU]
+    # approach speed: positive when the bodies close in
+    vn = -(vr0 * n0 + vr1 * n1 + vr2 * n2)
+    vt0 = vr0 + vn * n0
+    vt1 = vr1 + vn * n1
+    vt2 = vr2 + vn * n2
+    fns = kn * delta
+    # full dashpot force (PFC's default mode): the total may turn slightly
+    # tensile just before separation, which gives the closed-form restitution
+    fn = fns + 2.0 * table[a, b, LAW_BETA_N] * math.sqrt(mc * kn) * vn
+    # shear spring: rotate with the contact frame, then increment (Eq. 9)
+    s0 = hist[hrow, 0]
+    s1 = hist[hrow, 1]
+    s2 = hist[hrow, 2]
+    old2 = s0 * s0 + s1 * s1 + s2 * s2
+    if old2 > 0.0:
+        sn = s0 * n0 + s1 * n1 + s2 * n2
+        s0 -= sn * n0
+        s1 -= sn * n1
+        s2 -= sn * n2
+        new2 = s0 * s0 + s1 * s1 + s2 * s2
+        if new2 > 0.0:
+            f = math.sqrt(old2 / new2)
+            s0 *= f
+            s1 *= f
+            s2 *= f
+    s0 -= ks * vt0 * dt
+    s1 -= ks * vt1 * dt
+    s2 -= ks * vt2 * dt
+    cs = 2.0 * table[a, b, LAW_BETA_S] * math.sqrt(mc * ks)
+    lim = mu * fn if fn > 0.0 else 0.0
+    ss = s0 * s0 + s1 * s1 + s2 * s2
+    vtt = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
+    edash = (fn - fns) * vn * dt
+    if ss > lim * lim:
+        # sliding: spring back to the Coulomb limit (Eq. 10), dashpot off
+        eacc[ie, E_FRICTION] += (ss - lim * lim) / (2.0 * ks)
+        f = lim / math.sqrt(ss)
+        s0 *= f
+        s1 *= f
+        s2 *= f
+        d0 = 0.0
+        d1 = 0.0
+        d2 = 0.0
+    else:
+        d0 = -cs * vt0
+        d1 = -cs * vt1
+        d2 = -cs * vt2
+        edash += cs * vtt * dt
+    eacc[ie, E_DASHPOT] += edash
+    hist[hrow, 0] = s0
+    hist[hrow, 1] = s1
+    hist[hrow, 2] = s2
+    m0 = 0.0
+    m1 = 0.0
+    m2 = 0.0
+    mur = table[a, b, LAW_MU_R]
+    if mur > 0.0:
+        kr = table[a, b, LAW_KR_FACTOR] * ks * reff * reff
+        wn = wr0 * n0 + wr1 * n1 + wr2 * n2
+        w0 = wr0 - wn * n0
+        w1 = wr1 - wn * n1
+        w2 = wr2 - wn * n2
+        m0 = hist[hrow, 3]
+        m1 = hist[hrow, 4]
+        m2 = hist[hrow, 5]
+        old2 = m0 * m0 + m1 * m1 + m2 * m2
+        if old2 > 0.0:
+            mn = m0 * n0 + m1 * n1 + m2 * n2
+            m0 -= mn * n0
+            m1 -= mn * n1
+            m2 -= mn * n2
+            new2 = m0 * m0 + m1 * m1 + m2 * m2
+            if new2 > 0.0:
+                f = math.sqrt(old2 / new2)
+                m0 *= f
+                m1 *= f
+                m2 *= f
+        m0 -= kr * w0 * dt
+        m1 -= kr * w1 * dt
+        m2 -= kr * w2 * dt
+        mlim = mur * reff * fn if fn > 0.0 else 0.0
+        mm = m0 * m0 + m1 * m1 + m2 * m2
+        if mm > mlim * mlim:
+            eacc[ie, E_ROLLING] += (mm - mlim * mlim) / (2.0 * kr)
+            f = mlim / math.sqrt(mm)
+            m0 *= f
+            m1 *= f
+            m2 *= f
+        hist[hrow, 3] = m0
+        hist[hrow, 4] = m1
+        hist[hrow, 5] = m2
+    return (fn * n0 + s0 + d0, fn * n1 + s1 + d1, fn * n2 + s2 + d2, m0, m1, m2, fns)
+
+
+@nb.njit(parallel=True, cache=True)
+def pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, pti, ptj, pfn, eacc, dt):
+    """Sphere-sphere contacts of the half list.  For slot k (pair i<j) writes
+    the force on i ``pf[k]``, torques ``pti[k]`` on i and ``ptj[k]`` on j
+    (about the sphere centres) and the normal spring force ``pfn[k]``; the
+    pair's dissipation goes to ``eacc[i]``."""
+    n = len(r)
+    for i in nb.prange(n):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        ri = r[i]
+        for k in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[k]
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            rs = ri + r[j]
+            if dd >= rs * rs:
+                if pfn[k] != 0.0:
+                    pfn[k] = 0.0
+                    for c in range(3):
+                        pf[k, c] = 0.0
+                        pti[k, c] = 0.0
+                        ptj[k, c] = 0.0
+                    for c in range(NHIST):
+                        hist[k, c] = 0.0
+                continue
+            dist = math.sqrt(dd)
+            # normal from j to i
+            n0 = d0 / dist
+            n1 = d1 / dist
+            n2 = d2 / dist
+            delta = rs - dist
+            ai = ri - 0.5 * delta
+            aj = r[j] - 0.5 * delta
+            # contact point c = x_i - ai n; velocity of i's point minus j's point
+            q0 = -(ai * w[i, 0] + aj * w[j, 0])
+            q1 = -(ai * w[i, 1] + aj * w[j, 1])
+            q2 = -(ai * w[i, 2] + aj * w[j, 2])
+            vr0 = v[i, 0] - v[j, 0] + q1 * n2 - q2 * n1
+            vr1 = v[i, 1] - v[j, 1] + q2 * n0 - q0 * n2
+            vr2 = v[i, 2] - v[j, 2] + q0 * n1 - q1 * n0
+            mi = me[i]
+            mj = me[j]
+            mc = mi * mj / (mi + mj)
+            reff = ri * r[j] / rs
+            f0, f1, f2, m0, m1, m2, fns = _contact(
+                table, mat[i], mat[j], ri, r[j], mc, delta, n0, n1, n2, vr0, vr1, vr2,
+                w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2], reff,
+                hist, k, dt, eacc, i)
+            pf[k, 0] = f0
+            pf[k, 1] = f1
+            pf[k, 2] = f2
+            # torque on i: (-ai n) x F ; on j: (aj n) x (-F) = -aj n x F
+            c0 = n1 * f2 - n2 * f1
+            c1 = n2 * f0 - n0 * f2
+            c2 = n0 * f1 - n1 * f0
+            pti[k, 0] = -ai * c0 + m0
+            pti[k, 1] = -ai * c1 + m1
+            pti[k, 2] = -ai * c2 + m2
+            ptj[k, 0] = -aj * c0 - m0
+            ptj[k, 1] = -aj * c1 - m1
+            ptj[k, 2] = -aj * c2 - m2
+            pfn[k] = fns
+
+
+@nb.njit(parallel=True, cache=True)
+def sphere_forces(x, v, w, r, mat, me, body, table, gravity, nb_start, pf, pti, ptj,
+                  tr_start, tr_k, btype, bpar, bvel, bmat, whist, wforce, wfn,
+                  f, t, fd, td, alpha, eacc, dt):
+    """Total force and torque on every sphere: gathered pair forces (own
+    slots then transposed slots, a fixed order), boundary contacts and, for
+    free spheres, gravity and PFC local damping
+    ``F_d = -alpha |F| sign(v)`` per component (also on the torque)."""
+    n = len(r)
+    nw = len(btype)
+    for i in nb.prange(n):
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        t0 = 0.0
+        t1 = 0.0
+        t2 = 0.0
+        for k in range(nb_start[i], nb_start[i + 1]):
+            f0 += pf[k, 0]
+            f1 += pf[k, 1]
+            f2 += pf[k, 2]
+            t0 += pti[k, 0]
+            t1 += pti[k, 1]
+            t2 += pti[k, 2]
+        for m in range(tr_start[i], tr_start[i + 1]):
+            k = tr_k[m]
+            f0 -= pf[k, 0]
+            f1 -= pf[k, 1]
+            f2 -= pf[k, 2]
+            t0 += ptj[k, 0]
+            t1 += ptj[k, 1]
+            t2 += ptj[k, 2]
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        ri = r[i]
+        for b in range(nw):
+            dist, n0, n1, n2, p0, p1, p2 = closest_point(btype[b], bpar[b], xi0, xi1, xi2)
+            if dist >= ri:
+                if wfn[i, b] != 0.0:
+                    wfn[i, b] = 0.0
+                    for c in range(3):
+                        wforce[i, b, c] = 0.0
+                    for c in range(NHIST):
+                        whist[i, b, c] = 0.0
+                continue
+            delta = ri - dist
+            a0 = p0 - xi0
+            a1 = p1 - xi1
+            a2 = p2 - xi2
+            vr0 = v[i, 0] + w[i, 1] * a2 - w[i, 2] * a1 - bvel[b, 0]
+            vr1 = v[i, 1] + w[i, 2] * a0 - w[i, 0] * a2 - bvel[b, 1]
+            vr2 = v[i, 2] + w[i, 0] * a1 - w[i, 1] * a0 - bvel[b, 2]
+            g0, g1, g2, m0, m1, m2, fns = _contact(
+                table, mat[i], bmat[b], ri, 0.0, me[i], delta, n0, n1, n2, vr0, vr1, vr2,
+                w[i, 0], w[i, 1], w[i, 2], ri, whist[i], b, dt, eacc, i)
+            wforce[i, b, 0] = g0
+            wforce[i, b, 1] = g1
+            wforce[i, b, 2] = g2
+            wfn[i, b] = fns
+            f0 += g0
+            f1 += g1
+            f2 += g2
+            t0 += a1 * g2 - a2 * g1 + m0
+            t1 += a2 * g0 - a0 * g2 + m1
+            t2 += a0 * g1 - a1 * g0 + m2
+        if body[i] < 0:
+            mi = me[i]
+            f0 += mi * gravity[0]
+            f1 += mi * gravity[1]
+            f2 += mi * gravity[2]
+            if alpha > 0.0:
+                e = 0.0
+                q = -alpha * abs(f0) * _sign(v[i, 0])
+                fd[i, 0] = q
+                e -= q * v[i, 0]
+                q = -alpha * abs(f1) * _sign(v[i, 1])
+                fd[i, 1] = q
+                e -= q * v[i, 1]
+                q = -alpha * abs(f2) * _sign(v[i, 2])
+                fd[i, 2] = q
+                e -= q * v[i, 2]
+                q = -alpha * abs(t0) * _sign(w[i, 0])
+                td[i, 0] = q
+                e -= q * w[i, 0]
+                q = -alpha * abs(t1) * _sign(w[i, 1])
+                td[i, 1] = q
+                e -= q * w[i, 1]
+                q = -alpha * abs(t2) * _sign(w[i, 2])
+                td[i, 2] = q
+                e -= q * w[i, 2]
+                eacc[i, E_LOCAL] += e * dt
+        f[i, 0] = f0
+        f[i, 1] = f1
+        f[i, 2] = f2
+        t[i, 0] = t0
+        t[i, 1] = t1
+        t[i, 2] = t2
+
+
+@nb.njit(cache=True, inline="always")
+def _sign(a):
+    if a > 0.0:
+        return 1.0
+    if a < 0.0:
+        return -1.0
+    return 0.0

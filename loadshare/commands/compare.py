@@ -1,0 +1,29 @@
+"""``loadshare compare A.nc B.nc``: the paper's "Difference" rows (B - A)."""
+from __future__ import annotations
+
+
+def add_arguments(p):
+    p.add_argument("a", help="first campaign (e.g. the clean section): netCDF or folder")
+    p.add_argument("b", help="second campaign (e.g. the sandy section): netCDF or folder")
+    p.add_argument("--json", metavar="OUT.json", help="write the differences as JSON")
+    p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
+
+
+def run(args):
+    from ..atomic import write_json
+    from ..campaign_file import opened_campaign
+    from ..sharing import ShareConfig, compare, compute_sharing
+    from ..summary import print_compare
+
+    cfg = ShareConfig(n_boot=args.n_boot)
+    results = []
+    for path in (args.a, args.b):
+        with opened_campaign(path) as tree:
+            results.append(compute_sharing(tree, cfg))
+    diff = compare(results[0], results[1])
+    out = {"a": results[0].to_json(), "b": results[1].to_json(), "difference": diff}
+    print_compare(out, args.a, args.b)
+    if args.json:
+        write_json(args.json, out)
+        print(f"wrote {args.json}")
+    return 0

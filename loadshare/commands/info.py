@@ -1,0 +1,113 @@
+"""``loadshare info FILE.nc``: a readable summary of a campaign file."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+import data_schema
+from data_schema import layout
+
+from ..errors import InputError
+
+
+def add_arguments(parser):
+    parser.add_argument("file", type=Path, help="campaign netCDF file (from loadshare ingest)")
+    parser.add_argument("--max-gaps", type=int, default=20, help="list at most this many long gaps (default 20)")
+
+
+def _f(x, fmt=".3f"):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    return "-" if math.isnan(x) else format(x, fmt)
+
+
+def summary(tree, max_gaps=20) -> str:
+    """The text printed by ``loadshare info``."""
+    a = tree.attrs
+    lines = [f"campaign   {a.get('campaign_id', '?')}  section {a.get('section', '') or '-'}",
+             f"start      {a.get('start_time', '?')}",
+             f"track      sleeper spacing {_f(a.get('track_sleeper_spacing_m'))} m, sleeper length "
+             f"{_f(a.get('track_sleeper_length_m'))} m, rail {a.get('track_rail', '') or '-'} "
+             f"({_f(a.get('track_rail_mass_kg_m'), '.2f')} kg/m), ballast depth {_f(a.get('track_ballast_depth_m'))} m, "
+             f"gauge {_f(a.get('track_gauge_m'))} m"]
+    if a.get("notes"):
+        lines.append(f"notes      {a['notes']}")
+    lines.append("")
+    lines.append("streams")
+    for name, node in tree[layout.SIGNALS].children.items():
+        t = node.ds["time"]
+        n = t.shape[0]
+        t0, t1 = float(t[0]), float(t[-1])
+        nch = len(node.ds.data_vars)
+        lines.append(f"  {name:<18} {float(node.attrs['sample_rate_hz']):>9.6g} Hz  {n:>10d} samples  "
+                     f"{t0:.3f} .. {t1:.3f} s ({t1 - t0:.1f} s)  {nch} channels")
+        lines.append(f"  {'':<18} files: {node.attrs.get('files', '')}")
+    lines.append("")
+    sf = data_schema.sensors_frame(tree)
+    lines.append("channels")
+    lines.append(f"  {'channel':<10} {'quantity':<15} {'unit':<6} {'raw':<5} {'sleeper':<7} {'side':<4} "
+                 f"{'x_m':>8} {'y_m':>7} {'depth_m':>7}  {'stream':<16} {'status':<6} {'missing':>8}")
+    for ch, r in sf.iterrows():
+        lines.append(f"  {ch:<10} {r['quantity']:<15} {r['units']:<6} {r['raw_unit']:<5} {r['sleeper']:<7} "
+                     f"{r['side']:<4} {_f(r['x_m']):>8} {_f(r['y_m']):>7} {_f(r['depth_m']):>7}  {r['stream']:<16} "
+                     f"{r['status']:<6} {100 * float(r['missing_fraction']):>7.2f}%")
+    if layout.QUALITY in tree.children:
+        q = tree[layout.QUALITY].ds
+        kinds = np.asarray(q["kind"].values).astype(str)
+        lines.append("")
+        gaps = np.flatnonzero(np.isin(kinds, ["gap", "file_gap"]))
+        lines.append(f"long gaps ({gaps.size})")
+        for i in gaps[:max_gaps]:
+            who = str(q["channel"].values[i]) or f"stream {q['stream'].values[i]}"
+            t0, t1 = float(q["t_start_s"].values[i]), float(q["t_end_s"].values[i])
+            lines.append(f"  {who:<18} {t0:.3f} .. {t1:.3f} s ({t1 - t0:.3f} s)  {q['detail'].values[i]}")
+        if gaps.size > max_gaps:
+            lines.append(f"  ... and {gaps.size - max_gaps} more")
+        other = np.flatnonzero(~np.isin(kinds, ["gap", "file_gap"]))
+        if other.size:
+            lines.append("other findings")
+            for i in other:
+                lines.append(f"  {kinds[i]:<16} {q['channel'].values[i]!s:<10} {q['detail'].values[i]}")
+    lines.append("")
+    pf = data_schema.passages_frame(tree)
+    lines.append(f"passages ({len(pf)})")
+    for pid, r in pf.iterrows():
+        d = "+1" if int(r["direction"]) > 0 else "-1"
+        lines.append(f"  {pid:<10} {float(r['t_start_s']):9.3f} .. {float(r['t_end_s']):9.3f} s  dir {d}  "
+                     f"crew {_f(r['speed_kmh_crew'], '.1f')} km/h  data {_f(float(r['speed_mps']) * 3.6, '.1f')} km/h  "
+                     f"{r['source']:<5} {r['consist']}")
+    veh = data_schema.vehicles(tree)
+    lines.append("")
+    lines.append(f"vehicles ({len(veh)})")
+    for name, v in veh.items():
+        lines.append(f"  {name:<10} {len(v['axle_positions_m'])} axles, {v['axle_load_N'] / 1e3:.1f} kN/axle, "
+                     f"length {v['length_m']:.3f} m")
+    lines.append("")
+    lines.append(f"provenance  loadshare {a.get('loadshare_version', '?')}, ingested {a.get('ingest_time', '?')}")
+    if layout.PROVENANCE in tree.children:
+        p = tree[layout.PROVENANCE].ds
+        for i in range(p.sizes["source_file"]):
+            lines.append(f"  {str(p['path'].values[i]):<32} {str(p['format'].values[i]):<5} "
+                         f"{int(p['size_bytes'].values[i]):>14,d} B  sha256 {str(p['sha256'].values[i])[:16]}…")
+    return "\n".join(lines)
+
+
+def run(args):
+    try:
+        tree = data_schema.open_campaign(args.file)
+    except data_schema.CampaignFileError as exc:
+        raise InputError(str(exc).split(": ", 1)[-1], file=args.file) from None
+    try:
+        problems = data_schema.validate(tree)
+        if problems:
+            raise InputError(f"is not a valid campaign: {problems[0]}"
+                             + (f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""),
+                             file=args.file)
+        print(summary(tree, args.max_gaps))
+    finally:
+        tree.close()
+    return 0

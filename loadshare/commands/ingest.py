@@ -1,0 +1,33 @@
+"""``loadshare ingest CAMPAIGN_DIR -o campaign.nc``."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..ingest import CHUNK_SAMPLES, GAP_S, ingest_campaign
+
+
+def add_arguments(parser):
+    parser.add_argument("campaign_dir", type=Path, help="field campaign folder (campaign.toml, sensors.csv, data/)")
+    parser.add_argument("-o", "--output", type=Path, default=None,
+                        help="campaign netCDF file to write (default: CAMPAIGN_DIR.nc beside the folder)")
+    parser.add_argument("--compress", type=int, default=0, choices=range(10), metavar="0-9",
+                        help="zlib level of the signals (default 0: none, fastest)")
+    parser.add_argument("--chunk-samples", type=int, default=CHUNK_SAMPLES,
+                        help=f"netCDF chunk length along time in samples (default {CHUNK_SAMPLES})")
+    parser.add_argument("--gap-s", type=float, default=GAP_S,
+                        help=f"report runs of missing samples at least this long, in s (default {GAP_S})")
+    parser.add_argument("--block-mb", type=float, default=16.0,
+                        help="CSV read block in MiB; bounds the memory used (default 16)")
+    grp = parser.add_mutually_exclusive_group()
+    grp.add_argument("--progress", action="store_true", default=None, help="always show progress on stderr")
+    grp.add_argument("--quiet", action="store_true", help="never show progress")
+
+
+def run(args):
+    out = args.output
+    if out is None:
+        out = args.campaign_dir.resolve().with_suffix(".nc") if args.campaign_dir.name else Path("campaign.nc")
+    progress = False if args.quiet else (True if args.progress else None)
+    ingest_campaign(args.campaign_dir, out, chunk_samples=max(1, args.chunk_samples), compress=args.compress,
+                    gap_s=args.gap_s, block_bytes=int(max(0.0625, args.block_mb) * (1 << 20)), progress=progress)
+    return 0

@@ -1,0 +1,153 @@
+"""Matplotlib figures of a sharing analysis (mm, %, g and kN at this boundary)."""
+from __future__ import annotations
+
+import base64
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .models import gaussian_sharing, paper_gaussian  # noqa: E402
+
+
+def to_png_base64(fig) -> str:
+    """Encode a figure as base64 PNG and close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def displacement_histories(res, passage_index=-1):
+    """Sleeper displacement around the last axle above Sleeper 1 (like the paper's Figs. 7 and 9)."""
+    d = res.data[passage_index]
+    p = d.passage
+    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    t_last = p.axle_time_s[-1, 0]
+    for k, lab in enumerate(p.sleepers):
+        t, w = d.t[k], d.w[k]
+        if t.size == 0:
+            continue
+        pos = p.direction * p.speed_mps * (t - t_last)  # last axle position past sleeper column 0 [m]
+        m = (pos > -12) & (pos < 6)
+        ax.plot(pos[m], 1e3 * w[m], lw=1, label=f"Sleeper {lab}")
+    ax.axvline(0, color="k", lw=0.6, ls=":")
+    ax.set_xlabel(f"position of the last axle past Sleeper {p.sleepers[0]} [m]")
+    ax.set_ylabel("displacement [mm] (down +)")
+    ax.set_title(f"Passage {p.passage}: {p.consist}, {p.speed_kmh:.1f} km/h, direction {p.direction:+d}")
+    ax.legend(ncol=4, fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def _bars(ax, block, color, label):
+    x = np.arange(len(block["sleepers"]))
+    r = np.array(block["ratio_pct"], dtype=float)
+    ci = np.array(block["ci95_pct"], dtype=float)
+    ax.bar(x, r, color=color, alpha=0.75, label=label)
+    ax.errorbar(x, r, yerr=[r - ci[:, 0], ci[:, 1] - r], fmt="none", ecolor="k", capsize=3, lw=1)
+    ax.set_xticks(x, [f"S{lab}" for lab in block["sleepers"]])
+    return x
+
+
+def single_ratios(res):
+    """Single-axle ratios with 95 % intervals and the fitted Eq. 1 and Eq. 3 (paper's Fig. 8)."""
+    js = res.single
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    x = _bars(ax, js, "tab:blue", "every axle (influence line)")
+    if "paper" in js:
+        ax.plot(x, js["paper"]["ratio_pct"], "o", color="tab:red", label="paper's procedure")
+    xm = np.asarray(js["x_m"])
+    xx = np.linspace(xm.min(), xm.max(), 200)
+    to_idx = np.interp(xx, xm, x)
+    m1 = res.models.get("eq1_single")
+    if m1 and np.isfinite(m1.get("sigma_m", np.nan)):
+        # Eq. 1 is discrete; draw it through the sleepers as a curve of the same normalisation
+        scale = 100.0 / np.exp(-xm ** 2 / (2 * m1["sigma_m"] ** 2)).sum()
+        ax.plot(to_idx, scale * np.exp(-xx ** 2 / (2 * m1["sigma_m"] ** 2)), "k-", lw=1,
+                label=f"Eq. 1, sigma = {m1['sigma_m']:.3f} m")
+    m3 = res.models.get("eq3_single")
+    if m3 and "a" in m3:
+        ax.plot(to_idx, paper_gaussian(xx, m3["a"], m3["b_m"], m3["x0_m"], m3["c_pct"]), "g--", lw=1,
+                label="Eq. 3")
+    ax.set_ylabel("load sharing ratio [%]")
+    ax.set_title(f"Single axle: {js['reduced']} ({', '.join(js['reduced_sleepers'])})")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="y")
+    return fig
+
+
+def dual_ratios(res):
+    """Dual-axle ratios with 95 % intervals (paper's Fig. 10)."""
+    js = res.dual
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    x = _bars(ax, js, "tab:orange", "bogie superposed (influence line)")
+    for key, mk, col in (("paper", "o", "tab:red"), ("direct", "s", "tab:purple")):
+        if key in js:
+            ax.plot(x, js[key]["ratio_pct"], mk, color=col, label=js[key]["method"], ms=5)
+    ax.set_ylabel("load sharing ratio [%] (200 % total)")
+    ax.set_title(f"Dual axle: {js['reduced']}")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="y")
+    return fig
+
+
+def influence_line(res):
+    """The deconvolved influence line per 100 kN of axle load, with the Winkler fit."""
+    line = res.influence
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.plot(line.nodes_m, 1e3 * 1e5 * line.g, "b-", label="deconvolved from all axles")
+    w = res.models.get("winkler")
+    if w:
+        b = w["beta_1_m"]
+        x = line.nodes_m
+        # one rail carries half of the axle: w = (P/2) beta/(2u) e^{-b|x|}(cos + sin)
+        z = 0.5 * 1e5 * b / (2 * w["u_N_m2"]) * np.exp(-b * np.abs(x)) * (np.cos(b * np.abs(x)) + np.sin(b * np.abs(x)))
+        ax.plot(x, 1e3 * z, "k--", lw=1, label=f"Winkler, u = {w['u_N_m2'] / 1e6:.0f} MN/m2")
+    ax.set_xlabel("distance of the sleeper behind the axle [m]")
+    ax.set_ylabel("displacement per 100 kN [mm]")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def per_wheel_peaks(df, title):
+    """Per-wheel peaks of every passage (paper's Fig. 16b for acceleration, Fig. 15 for load)."""
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for (pid, ch), g in df.groupby(["passage", "channel"]):
+        ax.plot(g["axle"] + 1, g["peak"], ".-", lw=0.6, ms=3, label=f"{pid} {ch}")
+    ax.set_xlabel("axle (wheel) number in the train")
+    ax.set_ylabel(f"peak [{df.attrs.get('unit', '')}]")
+    ax.set_title(title)
+    if df.groupby(["passage", "channel"]).ngroups <= 8:
+        ax.legend(fontsize=6, ncol=2)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def signal_history(tree, channel, p, unit_scale, unit):
+    """One channel over one passage (e.g. rail-seat load, the paper's Fig. 15)."""
+    from .sleepers import window
+
+    t, y = window(tree, channel, p.t_start_s, p.t_end_s)
+    fig, ax = plt.subplots(figsize=(7, 3))
+    ax.plot(t - t[0], y * unit_scale, lw=0.7)
+    ax.set_xlabel(f"time from {t[0]:.1f} s [s]")
+    ax.set_ylabel(f"{channel} [{unit}]")
+    ax.set_title(f"{channel}, passage {p.passage}")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def spectrum(spec):
+    fig, ax = plt.subplots(figsize=(6, 3))
+    for ch, (f, pxx) in spec.items():
+        ax.semilogy(f, pxx, lw=0.8, label=ch)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("PSD [(m/s²)²/Hz]")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig

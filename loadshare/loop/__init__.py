@@ -1,0 +1,389 @@
+"""The residual loop: baseline, residual, cause, added effect, error before and after.
+
+``run_loop(campaign)`` fits the baseline track (linear, uniform support,
+quasi-static superposition of every axle over every channel and passage),
+diagnoses the residual, then repeatedly fits every candidate effect of
+:mod:`loadshare.loop.effects` and accepts the one that is justified both
+out of sample (cross-validated over passages) and by an information
+criterion with an honest effective sample size
+(:mod:`loadshare.loop.selection`), until nothing more is justified.  What
+structure remains is localised and reported, never attributed.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from loadshare.errors import InputError
+
+from .baseline import _dot, fit_baseline, fit_theta, stack
+from .data import LoopData, from_tree
+from .diagnostics import MM, diagnose, noise_floor
+from .effects import candidate_library
+from .model import Fit, LoopModel
+from .selection import correlation_length, cross_validate, cv_verdict, delta_bic
+
+__all__ = ["run_loop", "LoopResult", "LoopSettings", "write_json"]
+
+
+@dataclass
+class LoopSettings:
+    """Settings of the loop (defaults are the documented method)."""
+
+    rate_hz: float = 100.0
+    #: passages used to rank the candidates (evenly spread over the campaign)
+    screen_passages: int = 4
+    bic_threshold: float = 10.0
+    cv_folds: int = 4
+    cv_min_gain: float = 0.005
+    #: relative RSS reduction below which a candidate is not worth a joint fit
+    min_rss_gain: float = 0.002
+    top_n: int = 3
+    max_rounds: int = 6
+    effects: tuple | None = None
+    #: the effect must remove this share of the misfit where it acts
+    min_local_gain: float = 0.2
+    #: residual RMSE above this multiple of the noise floor is "structure"
+    structure_ratio: float = 1.25
+
+
+@dataclass
+class Step:
+    effect: object
+    params: dict
+    intervals: dict
+    rmse_after_mm: float
+    delta_bic: float
+    cv_gain: float
+    heldout_rmse_before_mm: float
+    heldout_rmse_after_mm: float
+    per_sleeper_rmse_mm: dict
+    equivalent: list = field(default_factory=list)
+
+
+@dataclass
+class LoopResult:
+    """What the loop found (see :meth:`to_json` for the contract)."""
+
+    data: LoopData
+    model: LoopModel
+    baseline: Fit
+    final: Fit
+    steps: list
+    noise_floor_m: float
+    diagnostics_before: dict
+    diagnostics_after: dict
+    unexplained: list
+    sharing: dict
+    residuals_before: list
+    residuals_after: list
+    predictions_before: list
+    predictions_after: list
+    elapsed_s: float
+    rejected: list = field(default_factory=list)
+
+    @property
+    def rmse_before_mm(self) -> float:
+        return self.baseline.rmse * MM
+
+    @property
+    def rmse_after_mm(self) -> float:
+        return self.final.rmse * MM
+
+    def verdict(self) -> str:
+        """One plain paragraph: which effect, where, how big; what is left."""
+        if not self.steps:
+            head = "No effect is justified: the baseline track explains the data"
+        else:
+            parts = []
+            for s in self.steps:
+                where = ", ".join(f"{k} {v}" for k, v in s.effect.where.items()) or "the whole track"
+                pv = ", ".join(f"{k} = {v:.4g}" for k, v in s.params.items())
+                parts.append(f"{s.effect.name} at {where} ({pv})")
+            head = "Found: " + "; then ".join(parts)
+        tail = (f". RMSE {self.rmse_before_mm:.4f} mm before, {self.rmse_after_mm:.4f} mm after; "
+                f"noise floor {self.noise_floor_m * MM:.4f} mm.")
+        if self.unexplained:
+            tail += " Unexplained structure remains: " + "; ".join(
+                f"{u['what']}" for u in self.unexplained) + ". No cause is claimed for it."
+        return head + tail
+
+    def to_json(self) -> dict:
+        acc = []
+        for s in self.steps:
+            acc.append({"effect": s.effect.name, "where": dict(s.effect.where), "params": s.params,
+                        "interval_95": s.intervals, "rmse_after_mm": s.rmse_after_mm,
+                        "delta_bic": s.delta_bic, "cv_gain": s.cv_gain,
+                        "heldout_rmse_before_mm": s.heldout_rmse_before_mm,
+                        "heldout_rmse_after_mm": s.heldout_rmse_after_mm,
+                        "per_sleeper_rmse_mm": s.per_sleeper_rmse_mm,
+                        "equivalent": s.equivalent})
+        b = self.baseline.theta
+        return {
+            "campaign": self.data.source,
+            "rmse_before_mm": self.rmse_before_mm,
+            "rmse_after_mm": self.rmse_after_mm,
+            "noise_floor_mm": self.noise_floor_m * MM,
+            "baseline": {"k_kN_per_mm": float(np.exp(b[0]) * 1e-6), "EI_factor": float(np.exp(b[1])),
+                         "EI_MN_m2": float(self.data.EI * np.exp(b[1]) * 1e-6),
+                         "c_kN_s_per_m": float(b[2] * 1e-3)},
+            "final_baseline": {"k_kN_per_mm": float(np.exp(self.final.theta[0]) * 1e-6),
+                               "EI_factor": float(np.exp(self.final.theta[1])),
+                               "c_kN_s_per_m": float(self.final.theta[2] * 1e-3)},
+            "per_sleeper_rmse_before_mm": self.diagnostics_before["per_sleeper_rmse_mm"],
+            "per_sleeper_rmse_after_mm": self.diagnostics_after["per_sleeper_rmse_mm"],
+            "accepted": acc,
+            "unexplained": self.unexplained,
+            "sharing": self.sharing,
+            "verdict": self.verdict(),
+            "n_passages": len(self.data.passages),
+            "rate_hz": self.data.rate_hz,
+            "correlation_length_samples": self.diagnostics_after.get("correlation_length_samples"),
+            "elapsed_s": self.elapsed_s,
+        }
+
+
+def write_json(obj: dict, path) -> Path:
+    """Write ``obj`` as JSON atomically (temporary file beside ``path``, then rename)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=path.name + ".tmp-")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(_jsonable(obj), fh, indent=2, allow_nan=False)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, (np.floating, float)):
+        return float(o) if np.isfinite(o) else None
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    return o
+
+
+def _open(tree_or_path, rate_hz):
+    if isinstance(tree_or_path, LoopData):
+        return tree_or_path
+    tree = tree_or_path
+    if isinstance(tree_or_path, (str, os.PathLike)):
+        import data_schema
+
+        try:
+            tree = data_schema.open_campaign(tree_or_path)
+        except ValueError as exc:
+            raise InputError(str(exc), file=tree_or_path) from None
+    return from_tree(tree, rate_hz=rate_hz)
+
+
+def _screen(model, effects, theta, cand, passages, cache=None):
+    """Best fit of the candidate's own parameter, everything else held.
+
+    One-parameter effects are fitted by secant Gauss-Newton steps from each
+    starting point (four model evaluations per start, within the bounds);
+    the residual is ``r(q) ~ r(q_a) + J (q - q_a)`` with ``J`` the secant of
+    the last two points.  Effects with more parameters use the full fit.
+    """
+    effs = effects + [cand]
+    i0 = theta.size
+    if cand.n_params != 1:
+        best = None
+        for start in cand.starts:
+            th = np.concatenate([theta, np.asarray(start, float)])
+            f = fit_theta(model, effs, th, list(range(i0, i0 + cand.n_params)), passages, max_nfev=12)
+            if best is None or f.rss < best.rss:
+                best = f
+        return best
+    lo, hi = cand.bounds()
+    use_cache = cache if cand.stage == "channel" else None
+
+    def res(q):
+        th = np.concatenate([theta, [q]])
+        R, _ = model.residuals(th, effs, passages, sleeper_cache=use_cache)
+        return stack(R)
+
+    q0 = float(cand.null[0])
+    r0 = res(q0)
+    best_q, best_r = q0, r0
+    for start in cand.starts:
+        qa, ra = q0, r0
+        qb = float(np.clip(start[0] if start[0] != q0 else q0 + cand.scale[0], lo[0], hi[0]))
+        rb = res(qb)
+        for _ in range(3):
+            if qb == qa:
+                break
+            J = (rb - ra) / (qb - qa)
+            jj = _dot(J, J)
+            if jj <= 0:
+                break
+            qn = float(np.clip(qb - _dot(rb, J) / jj, lo[0], hi[0]))
+            qa, ra = qb, rb
+            qb, rb = qn, res(qn)
+        for q, r in ((qa, ra), (qb, rb)):
+            if _dot(r, r) < _dot(best_r, best_r):
+                best_q, best_r = q, r
+    return Fit(effs, np.concatenate([theta, [best_q]]), _dot(best_r, best_r), int(best_r.size))
+
+
+def _local_gain(model, effects, cur, cand, fj, P):
+    """Share of the current misfit the candidate removes where it acts: the
+    samples on which it moves the model by more than 5 % of its largest
+    change."""
+    effs = effects + [cand]
+    sl = model.layout(effs)[-1]
+    th0 = fj.theta.copy()
+    th0[sl] = np.asarray(cand.null, float)
+    Y1 = model.predict(fj.theta, effs, P)
+    Y0 = model.predict(th0, effs, P)
+    dmax = max(float(np.max(np.abs(a - b))) for a, b in zip(Y1, Y0))
+    if dmax <= 0:
+        return 0.0
+    Rc, _ = model.residuals(cur.theta, effects, P)
+    Rn, _ = model.residuals(fj.theta, effs, P)
+    old = new = 0.0
+    for a, b, rc, rn in zip(Y1, Y0, Rc, Rn):
+        m = (np.abs(a - b) > 0.05 * dmax) & np.isfinite(rc)
+        old += float(np.sum(rc[m] ** 2))
+        new += float(np.sum(rn[m] ** 2))
+    return 1.0 - new / old if old > 0 else 0.0
+
+
+def _intervals(effect, fit, sl, tau, model):
+    """95 % intervals of the effect's parameters in report units (delta method)."""
+    if fit.cov is None:
+        return {}
+    out = {}
+    th = fit.theta
+    idx = np.arange(sl.start, sl.stop)
+    base = effect.report(th[sl], model)
+    for j, gi in enumerate(idx):
+        sd = np.sqrt(max(fit.cov[gi, gi], 0.0) * tau)
+        for sign in (-1, 1):
+            q = th[sl].copy()
+            q[j] += sign * 1.96 * sd
+            rep = effect.report(q, model)
+            for k in rep:
+                lo_hi = out.setdefault(k, [base[k], base[k]])
+                lo_hi[0] = min(lo_hi[0], rep[k])
+                lo_hi[1] = max(lo_hi[1], rep[k])
+    return out
+
+
+def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopResult:
+    """Run the loop on a campaign (path, ``xarray.DataTree`` or :class:`LoopData`).
+
+    Keyword arguments override fields of :class:`LoopSettings`.
+    """
+    t_start = time.perf_counter()
+    st = settings or LoopSettings()
+    for k, v in kw.items():
+        if not hasattr(st, k):
+            raise InputError(f"unknown loop setting {k!r}")
+        setattr(st, k, v)
+    data = _open(tree_or_path, st.rate_hz)
+    if len(data.passages) < 2:
+        raise InputError("the loop needs at least two passages (it cross-validates over passages)")
+    model = LoopModel(data)
+    P = data.passages
+    base = fit_baseline(model)
+    noise = noise_floor(data)
+    R0, _ = model.residuals(base.theta, [], P)
+    Y0 = model.predict(base.theta, [], P)
+    tau0 = correlation_length(R0)
+    diag0 = diagnose(data, Y0, R0, tau0)
+
+    effects: list = []
+    cur = base
+    steps: list = []
+    rejected: list = []
+    library = candidate_library(model, st.effects)
+    for _round in range(st.max_rounds):
+        Rc, _ = model.residuals(cur.theta, effects, P)
+        tau_c = correlation_length(Rc)
+        done = {e.key for e in effects}
+        screened = []
+        cache: dict = {}
+        ns = min(st.screen_passages, len(P))
+        Ps = [P[i] for i in np.unique(np.round(np.linspace(0, len(P) - 1, ns)).astype(int))]
+        v_s = stack(model.residuals(cur.theta, effects, Ps)[0])
+        rss_s = _dot(v_s, v_s)
+        for cand in library:
+            if cand.key in done:
+                continue
+            f = _screen(model, effects, cur.theta, cand, Ps, cache)
+            if 1.0 - f.rss / rss_s > st.min_rss_gain:
+                screened.append((f.rss, cand, f))
+        screened.sort(key=lambda t: t[0])
+        joint = []
+        for _, cand, f in screened[: st.top_n]:
+            effs = effects + [cand]
+            free = list(range(f.theta.size))
+            fj = fit_theta(model, effs, f.theta, free, P, max_nfev=40, want_cov=True)
+            Rj, _ = model.residuals(fj.theta, effs, P)
+            tau = max(tau_c, correlation_length(Rj))
+            p_old = LoopModel.N_BASE + sum(e.n_params for e in effects)
+            dB = delta_bic(cur, fj, p_old, p_old + cand.n_params, tau)
+            joint.append((dB, cand, fj, tau))
+        joint.sort(key=lambda t: t[0])
+        accepted = False
+        for dB, cand, fj, tau in joint:
+            lg = _local_gain(model, effects, cur, cand, fj, P)
+            if lg < st.min_local_gain:
+                rejected.append({"effect": cand.name, "where": dict(cand.where), "delta_bic": dB,
+                                 "local_gain": lg, "reason": "too small where it acts"})
+                continue
+            if dB >= -st.bic_threshold:
+                rejected.append({"effect": cand.name, "where": dict(cand.where), "delta_bic": dB,
+                                 "reason": "information criterion"})
+                continue
+            effs = effects + [cand]
+            i0 = cur.theta.size
+            mc, mn = cross_validate(model, effects, cur.theta, effs, fj.theta,
+                                    list(range(i0, i0 + cand.n_params)), k=st.cv_folds)
+            ok, gain = cv_verdict(mc, mn, st.cv_min_gain)
+            if not ok:
+                rejected.append({"effect": cand.name, "where": dict(cand.where), "delta_bic": dB,
+                                 "cv_gain": gain, "reason": "cross-validation"})
+                continue
+            sl = model.layout(effs)[-1]
+            Rn, _ = model.residuals(fj.theta, effs, P)
+            Yn = model.predict(fj.theta, effs, P)
+            dn = diagnose(data, Yn, Rn, tau)
+            equiv = [{"effect": c2.name, "where": dict(c2.where)} for d2, c2, f2, _ in joint
+                     if c2 is not cand and abs(f2.rss - fj.rss) < 1e-3 * fj.rss]
+            steps.append(Step(cand, cand.report(fj.theta[sl], model), _intervals(cand, fj, sl, tau, model),
+                              fj.rmse * MM, float(dB), gain, float(np.sqrt(mc.mean())) * MM,
+                              float(np.sqrt(mn.mean())) * MM, dn["per_sleeper_rmse_mm"], equiv))
+            effects = effs
+            cur = fj
+            model._fitted_k0 = float(np.exp(fj.theta[0]))
+            accepted = True
+            break
+        if not accepted:
+            break
+
+    R1, _ = model.residuals(cur.theta, effects, P)
+    Y1 = model.predict(cur.theta, effects, P)
+    tau1 = correlation_length(R1)
+    diag1 = diagnose(data, Y1, R1, tau1)
+    from .report import unexplained_structure, corrected_sharing
+
+    unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio)
+    sharing = corrected_sharing(model, base, cur, effects)
+    return LoopResult(data, model, base, cur, steps, noise, diag0, diag1, unexplained, sharing,
+                      R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected)

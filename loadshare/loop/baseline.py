@@ -1,0 +1,109 @@
+"""Fitting the loop's model: the baseline track and any set of effects.
+
+The baseline is the linear, uniformly supported discrete beam of
+:mod:`loadshare.loop.track` driven by every axle of every passage
+(quasi-static superposition), with three parameters: the support stiffness
+``k0`` [N/m per sleeper], the track bending stiffness ``EI`` as a factor
+of the rails' nominal value, and the uniform viscous damping of the
+supports ``c0`` [N s/m per sleeper] (every ballast bed damps; to first
+order it delays the quasi-static response by about ``c0 / k0``, which a
+purely elastic baseline would leave in every residual).  Parameters are fitted by non-linear least
+squares (trust region reflective, in units of each parameter's typical
+size) on every finite sample of every displacement channel; the channel
+zero levels are profiled out in closed form.
+
+Parameter covariance: ``(J^T J)^{-1} s^2 tau``, the Gauss-Newton covariance
+inflated by the residual's correlation length ``tau`` (samples), because
+neighbouring residual samples are not independent.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import optimize
+
+from .model import Fit, LoopModel
+
+BASE_LOWER = np.array([np.log(5e6), np.log(0.2), -1e6])
+BASE_UPPER = np.array([np.log(3e9), np.log(5.0), 2e7])
+BASE_SCALE = np.array([1.0, 1.0, 1e5])
+
+
+def _bounds_and_scale(effects):
+    lo, hi, sc = [BASE_LOWER], [BASE_UPPER], [BASE_SCALE]
+    for e in effects:
+        a, b = e.bounds()
+        lo.append(a)
+        hi.append(b)
+        sc.append(np.asarray(e.scale, float))
+    return np.concatenate(lo), np.concatenate(hi), np.concatenate(sc)
+
+
+def _dot(a, b) -> float:
+    """Dot product of two vectors without the threaded BLAS call (which
+    thrashes on a busy machine for the vector sizes of the loop)."""
+    return float(np.einsum("i,i->", a, b))
+
+
+def stack(R) -> np.ndarray:
+    """Finite residual values of a list of arrays, flattened."""
+    v = np.concatenate([r.ravel() for r in R]) if R else np.empty(0)
+    return v[np.isfinite(v)]
+
+
+def fit_theta(model: LoopModel, effects, theta0, free, passages=None, max_nfev=50, want_cov=False):
+    """Least-squares fit of the parameters ``free`` (indices into ``theta``).
+
+    Returns a :class:`~loadshare.loop.model.Fit` (offsets profiled on the
+    passages fitted)."""
+    passages = model.data.passages if passages is None else passages
+    theta0 = np.asarray(theta0, float).copy()
+    free = np.asarray(free, int)
+    lo, hi, sc = _bounds_and_scale(effects)
+    cache = {} if not np.any(free < LoopModel.N_BASE) and not any(
+        e.stage != "channel" for e, s in zip(effects, model.layout(effects))
+        if np.any((free >= s.start) & (free < s.stop))) else None
+
+    def fun(u):
+        th = theta0.copy()
+        th[free] = u * sc[free]
+        R, _ = model.residuals(th, effects, passages, sleeper_cache=cache)
+        return stack(R)
+
+    u0 = np.clip(theta0[free], lo[free] + 1e-12, hi[free] - 1e-12) / sc[free]
+    cov = None
+    if free.size:
+        res = optimize.least_squares(fun, u0, bounds=(lo[free] / sc[free], hi[free] / sc[free]),
+                                     method="trf", max_nfev=max_nfev, x_scale=1.0, diff_step=1e-4)
+        theta0[free] = res.x * sc[free]
+        r = res.fun
+        if want_cov:
+            J = res.jac * sc[free][None, :] ** -1  # d r / d theta
+            try:
+                cov = np.linalg.pinv(J.T @ J) * _dot(r, r) / max(r.size - free.size, 1)
+            except np.linalg.LinAlgError:
+                cov = None
+    else:
+        r = fun(np.empty(0))
+    return Fit(list(effects), theta0, _dot(r, r), int(r.size), cov)
+
+
+def fit_baseline(model: LoopModel, passages=None) -> Fit:
+    """The linear, uniform-support baseline: ``k0``, then ``(k0, EI, c0)``.
+
+    ``k0`` is found first on a coarse logarithmic scan (the residual is far
+    from quadratic when the stiffness is off by a factor of ten), then both
+    parameters are refined together.
+    """
+    passages = model.data.passages if passages is None else passages
+    best = None
+    for k in np.exp(np.linspace(np.log(1e7), np.log(1e9), 9)):
+        th = np.array([np.log(k), 0.0, 0.0])
+        R, _ = model.residuals(th, [], passages)
+        v = stack(R)
+        rss = _dot(v, v)
+        if best is None or rss < best[0]:
+            best = (rss, th)
+    fit = fit_theta(model, [], best[1], [0], passages, max_nfev=30)
+    fit = fit_theta(model, [], fit.theta, [0, 1, 2], passages, max_nfev=60, want_cov=True)
+    model._fitted_k0 = float(np.exp(fit.theta[0]))
+    return fit

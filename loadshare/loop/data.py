@@ -1,0 +1,328 @@
+"""The loop's inputs: measured sleeper displacements per passage, on one time base.
+
+For every passage the displacement channels are block-averaged onto a common
+time base of ``rate_hz`` (default 100 Hz; the quasi-static response of a
+45 km/h train changes over ~0.05 s per sleeper bay, so nothing of the track
+response is lost and white transducer noise drops by the square root of the
+block length).  The window runs from ``pre_s`` before the first axle
+reaches the modelled beam to ``post_s`` after the last one has left, so that
+every passage carries quiet samples that fix the channel zero levels.
+
+Axle kinematics per passage: axle ``j`` is at
+
+    x_j(t) = x_ref + d v (t - t_j,ref)                                   [m]
+
+with ``t_j,ref`` the time it is above the reference sleeper (from the
+passage's axle times), ``d`` the direction and ``v`` the speed [m/s].
+Displacements are in metres, positive downward; loads in newtons.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from loadshare.errors import InputError
+
+
+@dataclass
+class ChannelInfo:
+    """One displacement channel (positions in m)."""
+
+    name: str
+    sleeper: str
+    x_m: float
+    y_m: float
+    side: str
+    stream: str = ""
+
+
+@dataclass
+class PassageData:
+    """One passage on the loop's time base.
+
+    ``y`` (n_samples, n_channels) measured displacement [m] (NaN missing),
+    ``x_axle`` (n_samples, n_axles) axle positions [m], ``load_N`` axle
+    loads [N], ``axle_vehicle`` index of each axle's vehicle, ``axle_in_vehicle``
+    its rank inside the vehicle, ``files`` the log file holding each channel's
+    samples of this passage.
+    """
+
+    name: str
+    t: np.ndarray
+    y: np.ndarray
+    x_axle: np.ndarray
+    load_N: np.ndarray
+    direction: int
+    speed_mps: float
+    axle_vehicle: np.ndarray
+    axle_in_vehicle: np.ndarray
+    files: list
+    vehicle_names: list = field(default_factory=list)
+
+    @property
+    def n_samples(self) -> int:
+        return self.t.size
+
+
+@dataclass
+class LoopData:
+    """Everything the loop fits: channels, passages, track geometry.
+
+    ``sleeper_labels`` / ``sleeper_x_m`` the instrumented sleepers (label
+    order of the paper), ``spacing_m`` the sleeper spacing, ``EI`` the
+    track bending stiffness [N m^2], ``sleeper_length_m`` and
+    ``rail_centres_m`` (lateral distance of the two rail seats) for the
+    roll of a sleeper under unequal wheel loads.
+    """
+
+    channels: list
+    passages: list
+    sleeper_labels: list
+    sleeper_x_m: np.ndarray
+    spacing_m: float
+    EI: float
+    rate_hz: float
+    sleeper_length_m: float = 2.5
+    rail_centres_m: float = 1.505
+    raw_noise_m: float = float("nan")
+    source: str = ""
+
+    @property
+    def channel_names(self) -> list:
+        return [c.name for c in self.channels]
+
+    def subset(self, idx) -> "LoopData":
+        """The same campaign restricted to the passages ``idx``."""
+        out = LoopData(**{**self.__dict__})
+        out.passages = [self.passages[i] for i in idx]
+        return out
+
+
+def block_average(t, y, t0, rate_hz, n):
+    """Mean of the samples ``y(t)`` in the bins ``[t0 + i/rate, t0 + (i+1)/rate)``,
+    ``i < n``; NaN where a bin holds no finite sample."""
+    i = np.floor((np.asarray(t) - t0) * rate_hz).astype(np.int64)
+    ok = (i >= 0) & (i < n) & np.isfinite(y)
+    s = np.bincount(i[ok], weights=y[ok], minlength=n)[:n]
+    c = np.bincount(i[ok], minlength=n)[:n]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(c > 0, s / np.maximum(c, 1), np.nan)
+
+
+def axle_positions(t, axle_time_ref_s, x_ref_m, direction, speed_mps):
+    """``x_j(t)`` (n_t, n_axles) for axles above ``x_ref_m`` at ``axle_time_ref_s``."""
+    return x_ref_m + direction * speed_mps * (np.asarray(t)[:, None] - np.asarray(axle_time_ref_s)[None, :])
+
+
+def passage_window(axle_time_ref_s, direction, speed_mps, x_ref_m, x_lo_m, x_hi_m, pre_s, post_s):
+    """Time window from ``pre_s`` before the first axle enters ``[x_lo, x_hi]`` to
+    ``post_s`` after the last axle leaves it [s]."""
+    tr = np.asarray(axle_time_ref_s, float)
+    tr = tr[np.isfinite(tr)]
+    d_in = (x_lo_m - x_ref_m) if direction > 0 else (x_hi_m - x_ref_m)
+    d_out = (x_hi_m - x_ref_m) if direction > 0 else (x_lo_m - x_ref_m)
+    t_in = tr.min() + direction * d_in / speed_mps
+    t_out = tr.max() + direction * d_out / speed_mps
+    return t_in - pre_s, t_out + post_s
+
+
+def _sort_key(label):
+    base = str(label).rstrip("'")
+    try:
+        return (0, float(base), len(str(label)) - len(base))
+    except ValueError:
+        return (1, str(label), 0)
+
+
+def _file_spans(tree, stream):
+    """``[(file, t0, t1)]`` of the log files of ``stream``.
+
+    The campaign contract names the files of a stream (group attribute
+    ``files``) but not their time spans; spans are read from the optional
+    attributes ``file_t_start_s`` / ``file_t_end_s`` (comma separated, same
+    order) and otherwise every file of the stream is taken to cover it all.
+    """
+    try:
+        attrs = tree["signals"][stream].attrs
+    except KeyError:
+        return [("", -np.inf, np.inf)]
+    files = [f.strip() for f in str(attrs.get("files", "")).split(",") if f.strip()]
+    t0s = attrs.get("file_t_start_s")
+    t1s = attrs.get("file_t_end_s")
+    if files and t0s is not None and t1s is not None:
+        a = np.atleast_1d(np.asarray(str(t0s).split(",") if isinstance(t0s, str) else t0s, float))
+        b = np.atleast_1d(np.asarray(str(t1s).split(",") if isinstance(t1s, str) else t1s, float))
+        if a.size == len(files) == b.size:
+            return list(zip(files, a, b))
+    if len(files) == 1:
+        return [(files[0], -np.inf, np.inf)]
+    return [(",".join(files), -np.inf, np.inf)] if files else [("", -np.inf, np.inf)]
+
+
+def _file_at(spans, t_mid):
+    for name, a, b in spans:
+        if a <= t_mid <= b:
+            return name
+    return spans[0][0]
+
+
+def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passages=None) -> LoopData:
+    """Assemble the loop's inputs from a campaign tree.
+
+    Passages (axle times, speeds, directions, axle loads) are those stored
+    in ``/passages`` by :mod:`loadshare.passages`, found from the logs when
+    the campaign holds none, or the list ``passages`` given (objects with
+    the attributes of :class:`loadshare.passages.Passage`).
+    """
+    import data_schema
+    from loadshare.passages import get_passages
+    from loadshare.sleepers import window
+    from .track import track_bending_stiffness
+
+    sensors = data_schema.sensors_frame(tree)
+    disp = sensors[(sensors["quantity"] == "displacement")]
+    if "status" in disp:
+        disp = disp[disp["status"] != "dead"]
+    if disp.empty:
+        raise InputError("the campaign holds no working displacement channel; the loop needs sleeper displacements")
+    channels = []
+    for name, row in disp.iterrows():
+        channels.append(ChannelInfo(str(name), str(row["sleeper"]), float(row["x_m"]),
+                                    float(row.get("y_m", np.nan)), str(row.get("side", "C")),
+                                    str(row.get("stream", ""))))
+    channels.sort(key=lambda c: (_sort_key(c.sleeper), "LCR".find(c.side) if c.side in "LCR" else 9, c.name))
+    labels = sorted({c.sleeper for c in channels}, key=_sort_key)
+    sx = np.array([np.mean([c.x_m for c in channels if c.sleeper == s]) for s in labels])
+    attrs = tree.attrs
+    spacing = float(attrs.get("track_sleeper_spacing_m", np.nan))
+    if not np.isfinite(spacing) or spacing <= 0:
+        raise InputError("track sleeper spacing is missing", key="track.sleeper_spacing_m")
+    EI = track_bending_stiffness(str(attrs.get("track_rail", "CHN60N")))
+    length = float(attrs.get("track_sleeper_length_m", 2.5) or 2.5)
+    gauge = float(attrs.get("track_gauge_m", 1.435) or 1.435)
+    ps = passages if passages is not None else get_passages(tree)
+    if not ps:
+        raise InputError("the campaign holds no train passage; nothing to fit")
+    spans = {c.stream: _file_spans(tree, c.stream) for c in channels}
+    x_lo, x_hi = sx.min() - margin_m, sx.max() + margin_m
+    out = []
+    for p in ps:
+        lab = [str(s) for s in p.sleepers]
+        px = np.asarray(p.sleeper_x_m, float)
+        at = np.asarray(p.axle_time_s, float)
+        ref = int(np.nanargmin(np.abs(px))) if np.any(np.isfinite(px)) else 0
+        t_ref = at[:, ref]
+        x_ref = px[ref]
+        if np.any(~np.isfinite(t_ref)):
+            # axle times at another sleeper shifted by the travel time
+            for j in np.nonzero(~np.isfinite(t_ref))[0]:
+                k = np.nonzero(np.isfinite(at[j]))[0]
+                if k.size:
+                    t_ref[j] = at[j, k[0]] - p.direction * (px[k[0]] - x_ref) / p.speed_mps
+        t0, t1 = passage_window(t_ref, p.direction, p.speed_mps, x_ref, x_lo, x_hi, pre_s, post_s)
+        n = int(np.floor((t1 - t0) * rate_hz))
+        t = t0 + (np.arange(n) + 0.5) / rate_hz
+        y = np.full((n, len(channels)), np.nan)
+        for ci, c in enumerate(channels):
+            tt, vv = window(tree, c.name, t0, t1)
+            y[:, ci] = block_average(tt, vv, t0, rate_hz, n)
+        lay = p.layout
+        out.append(PassageData(
+            name=str(p.passage), t=t, y=y,
+            x_axle=axle_positions(t, t_ref, x_ref, p.direction, p.speed_mps),
+            load_N=np.asarray(p.axle_load_N, float), direction=int(p.direction), speed_mps=float(p.speed_mps),
+            axle_vehicle=np.asarray(lay.vehicle_index), axle_in_vehicle=_rank_in_group(lay.vehicle_index),
+            files=[_file_at(spans[c.stream], 0.5 * (t0 + t1)) for c in channels],
+            vehicle_names=list(lay.vehicle)))
+    del lab
+    return LoopData(channels, out, labels, sx, spacing, EI, rate_hz, length, gauge + 0.07,
+                    source=str(attrs.get("campaign_id", "")))
+
+
+def _rank_in_group(group):
+    g = np.asarray(group)
+    out = np.zeros(g.size, int)
+    for i in range(1, g.size):
+        out[i] = out[i - 1] + 1 if g[i] == g[i - 1] else 0
+    return out
+
+
+def layout_passage(name, t, axle_offsets_m, load_N, direction, speed_mps, t_first_s, n_channels,
+                   axle_vehicle=None, file="", x_ref_m=0.0):
+    """A :class:`PassageData` with no measurement yet (``y`` NaN) for a train whose
+    first axle is above ``x_ref_m`` at ``t_first_s``; axle ``j`` is
+    ``axle_offsets_m[j]`` behind it.  Used to build model inputs from a
+    known layout (tests, benchmarks, what-if runs)."""
+    off = np.asarray(axle_offsets_m, float)
+    t_ref = t_first_s + off / speed_mps
+    av = np.zeros(off.size, int) if axle_vehicle is None else np.asarray(axle_vehicle, int)
+    return PassageData(str(name), np.asarray(t, float), np.full((len(t), n_channels), np.nan),
+                       axle_positions(t, t_ref, x_ref_m, direction, speed_mps),
+                       np.broadcast_to(np.asarray(load_N, float), off.shape).copy(), int(direction),
+                       float(speed_mps), av, _rank_in_group(av), [file] * n_channels)
+
+
+def paper_channels(labels=("1", "2", "3", "4", "5", "6", "7"), spacing_m=0.6, prefix="SD", sides="LCR",
+                   half_width_m=1.0):
+    """Channels of the paper's layout: sleeper ``k`` at ``x = -(k-1) spacing``,
+    transducers at the left/centre/right (``y = -half_width, 0, +half_width``)."""
+    out = []
+    for lab in labels:
+        k = int(str(lab).rstrip("'"))
+        for s in sides:
+            y = {"L": -half_width_m, "C": 0.0, "R": half_width_m}[s]
+            out.append(ChannelInfo(f"{prefix}{s}{lab}", str(lab), -(k - 1) * spacing_m, y, s, "disp"))
+    return out
+
+
+def from_synth(result, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, true_loads=True) -> LoopData:
+    """The loop's inputs straight from an in-memory synthetic campaign
+    (:class:`loadshare.synth.generate.SynthResult`), without writing and
+    ingesting it: the logs are calibrated with the gains *as written* in
+    sensors.csv, the axle times are the generator's true ones and the axle
+    loads the true ones (``true_loads``) or the nominal 225.6 kN."""
+    from .track import track_bending_stiffness
+
+    cfg = result.config
+    chans = [c for c in result.channels if c.quantity == "displacement"]
+    channels = [ChannelInfo(c.name, str(c.sleeper), float(c.x_m), float(c.y_m), str(c.side), str(c.module))
+                for c in chans]
+    order = sorted(range(len(channels)), key=lambda i: (_sort_key(channels[i].sleeper),
+                                                        "LCR".find(channels[i].side), channels[i].name))
+    channels = [channels[i] for i in order]
+    chans = [chans[i] for i in order]
+    labels = sorted({c.sleeper for c in channels}, key=_sort_key)
+    sx = np.array([np.mean([c.x_m for c in channels if c.sleeper == s]) for s in labels])
+    x_lo, x_hi = sx.min() - margin_m, sx.max() + margin_m
+    logs = {}
+    for lg in result.logs:
+        logs.setdefault(lg["passage"], []).append(lg)
+    out = []
+    for p in result.passages:
+        at = p["axle_times_s"]
+        ref = "1" if "1" in at else sorted(at)[0]
+        x_ref = float(sx[labels.index(ref)])
+        t_ref = np.asarray(at[ref], float)
+        v, d = float(p["speed_mps"]), int(p["direction"])
+        t0, t1 = passage_window(t_ref, d, v, x_ref, x_lo, x_hi, pre_s, post_s)
+        n = int(np.floor((t1 - t0) * rate_hz))
+        t = t0 + (np.arange(n) + 0.5) / rate_hz
+        y = np.full((n, len(channels)), np.nan)
+        files = [""] * len(channels)
+        for lg in logs[p["passage"]]:
+            tt = lg["t0_s"] + lg["dt_s"] * np.arange(lg["n"])
+            for ci, c in enumerate(chans):
+                if c.name in lg["channels"]:
+                    raw = np.asarray(lg["channels"][c.name], float)
+                    y[:, ci] = block_average(tt, (c.gain * raw + c.offset) * 1e-3, t0, rate_hz, n)
+                    files[ci] = lg["stem"]
+        loads = np.asarray(p["axle_load_kN"], float) * 1e3 if true_loads else np.full(len(t_ref), 225.6e3)
+        av = np.asarray(p["axle_vehicle"], int)
+        out.append(PassageData(str(p["passage"]), t, y, axle_positions(t, t_ref, x_ref, d, v), loads, d, v, av,
+                               _rank_in_group(av), files, list(p.get("vehicles", []))))
+    tr = cfg.track
+    EI = 2.0 * tr.rail_EI
+    return LoopData(channels, out, labels, sx, float(tr.sleeper_spacing_m), EI or track_bending_stiffness("CHN60N"),
+                    rate_hz, float(tr.sleeper_length_m), 2.0 * float(tr.rail_seat_y_m),
+                    source=str(result.truth.get("campaign_id", "")))

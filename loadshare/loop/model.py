@@ -1,0 +1,269 @@
+"""The loop's forward model: baseline track plus any set of effects.
+
+Stages, for parameters ``theta = (log k0, log EI/EI_rail, c0, effect params...)``:
+
+1. support stiffnesses ``k = k0 exp(sum of the stiffness effects' log factors)``
+   on the model sleeper grid (the instrumented sleepers plus
+   ``margin_sleepers`` each side);
+2. linear sleeper displacements ``w_lin(t) = sum_j Q_j G(x_j(t))`` by
+   superposition of the influence lines of :mod:`loadshare.loop.track`
+   (Eq. 2 there), a sparse product per passage;
+3. non-linear support laws at a few sleepers ``V`` (Eq. 3 there), solved
+   per sample by semi-smooth Newton on ``w_V - w_lin,V - F_VV D(w_V) = 0``;
+4. viscous support forces, first order in the damping: ``w -= F C dw/dt``
+   with ``C = c0 I`` (every sleeper's ballast damps, ``c0`` [N s/m], part of
+   the baseline) plus the damping effects at single sleepers;
+5. what the transducers report: ``y_c = g_c w_s(c)(t - delta_c) + a_c(t) + o_c``
+   with gains/roll factors ``g_c``, additive drifts ``a_c``, clock offsets
+   ``delta_c`` and one zero level ``o_c`` per channel for the whole
+   campaign, profiled out in closed form (the mean residual).
+
+Displacements in m, loads in N, stiffness in N/m, time in s.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .data import LoopData
+from .effects import Effect
+from .track import CondensedBeam
+
+
+@dataclass
+class Fit:
+    """A fitted model: effects, the full parameter vector and its residual."""
+
+    effects: list
+    theta: np.ndarray
+    rss: float
+    n: int
+    cov: np.ndarray | None = None
+
+    @property
+    def rmse(self) -> float:
+        return float(np.sqrt(self.rss / max(self.n, 1)))
+
+
+class LoopModel:
+    """Baseline discrete-support track with pluggable effects, on a :class:`LoopData`."""
+
+    N_BASE = 3
+
+    def __init__(self, data: LoopData, margin_sleepers: int = 12):
+        self.data = data
+        s = data.spacing_m
+        x_inst = np.asarray(data.sleeper_x_m, float)
+        # model grid aligned with the instrumented sleepers
+        x0 = x_inst.max()
+        n_hi = margin_sleepers
+        n_lo = int(np.ceil((x0 - x_inst.min()) / s - 1e-6)) + margin_sleepers
+        self.x_model = x0 + s * np.arange(-n_lo, n_hi + 1)
+        self.inst_model_idx = np.array([int(np.argmin(np.abs(self.x_model - x))) for x in x_inst])
+        self.x_centre = float(np.mean(x_inst))
+        self.beam = CondensedBeam(self.x_model, data.EI)
+        self.S0 = self.beam.S.copy()
+        self._label_idx = {lab: i for i, lab in enumerate(data.sleeper_labels)}
+        self._chan_idx = {c.name: i for i, c in enumerate(data.channels)}
+        self.chan_sleeper = np.array([self._label_idx[c.sleeper] for c in data.channels])
+        self.roll_coefficient = np.array([self._roll(c) for c in data.channels])
+        self._A = {}
+        ts = [p.t for p in data.passages]
+        self.t_mid = float(0.5 * (min(t[0] for t in ts) + max(t[-1] for t in ts))) if ts else 0.0
+        self.theta_base0 = np.array([np.log(8e7), 0.0, 0.0])
+        self._fitted_k0 = np.exp(self.theta_base0[0])
+
+    # ------------------------------------------------------------- helpers
+    def _roll(self, c):
+        b, L = self.data.rail_centres_m, self.data.sleeper_length_m
+        y = c.y_m
+        if not np.isfinite(y):
+            y = {"L": -b / 2, "R": b / 2}.get(c.side, 0.0)
+        return -6.0 * b * y / L**2
+
+    @property
+    def n_model_sleepers(self) -> int:
+        return self.x_model.size
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.data.channels)
+
+    def sleeper_index(self, label) -> int:
+        return self._label_idx[str(label)]
+
+    def channel_index(self, name) -> int:
+        return self._chan_idx[str(name)]
+
+    def k0(self) -> float:
+        return float(self._fitted_k0)
+
+    def load_matrix(self, passage):
+        key = id(passage)
+        A = self._A.get(key)
+        if A is None:
+            A = self._A[key] = self.beam.load_matrix(passage.x_axle, passage.load_N)
+        return A
+
+    @staticmethod
+    def layout(effects) -> list:
+        """Slices of ``theta`` per effect (after the base parameters)."""
+        out, i = [], LoopModel.N_BASE
+        for e in effects:
+            out.append(slice(i, i + e.n_params))
+            i += e.n_params
+        return out
+
+    # ------------------------------------------------------------- stages
+    def stiffness(self, theta, effects) -> np.ndarray:
+        logk = np.full(self.n_model_sleepers, theta[0])
+        for e, sl in zip(effects, self.layout(effects)):
+            if e.stage == "stiffness":
+                logk = logk + e.log_factor(theta[sl], self)
+        return np.exp(logk)
+
+    def flexibility(self, theta, k):
+        return np.linalg.inv(self.S0 * np.exp(theta[1]) + np.diag(k))
+
+    def sleeper_response(self, theta, effects, passages, all_sleepers=False):
+        """Displacements ``w`` (n_t, n_inst) of the instrumented sleepers per passage
+        (or of every model sleeper with ``all_sleepers``) and the stiffness ``k``."""
+        k = self.stiffness(theta, effects)
+        F = self.flexibility(theta, k)
+        cols = np.arange(self.n_model_sleepers) if all_sleepers else self.inst_model_idx
+        sl = self.layout(effects)
+        support = [(e, theta[s]) for e, s in zip(effects, sl) if e.stage == "support"]
+        damping = [(e, theta[s]) for e, s in zip(effects, sl) if e.stage == "damping"]
+        V = sorted({self.inst_model_idx[self.sleeper_index(e.sleeper)] for e, _ in support})
+        c0 = float(theta[2])
+        glob_damp = c0 != 0.0 or any(e.sleeper is None for e, _ in damping)
+        need = np.unique(np.concatenate([cols, V, np.arange(self.n_model_sleepers) if glob_damp else []]).astype(int))
+        G = self.beam.T_grid @ F[:, need]
+        pos = {int(j): i for i, j in enumerate(need)}
+        out = []
+        for p in passages:
+            W = np.asarray(self.load_matrix(p) @ G)
+            if V:
+                W = self._support_laws(W, F, k, V, support, pos, need)
+            if (damping or c0 != 0.0) and W.shape[0] > 1:
+                dW = np.gradient(W, p.t, axis=0)
+                corr = np.zeros_like(W)
+                if c0 != 0.0:
+                    src = np.array([pos[j] for j in range(self.n_model_sleepers)])
+                    corr -= c0 * dW[:, src] @ F[np.ix_(np.arange(self.n_model_sleepers), need)]
+                for e, q in damping:
+                    if e.sleeper is None:
+                        src = np.array([pos[j] for j in range(self.n_model_sleepers)])
+                        corr -= q[0] * dW[:, src] @ F[np.ix_(np.arange(self.n_model_sleepers), need)]
+                    else:
+                        v = self.inst_model_idx[self.sleeper_index(e.sleeper)]
+                        corr -= q[0] * dW[:, [pos[v]]] * F[v, need][None, :]
+                W = W + corr
+            out.append(W[:, [pos[int(j)] for j in cols]])
+        return out, k
+
+    def _support_laws(self, W, F, k, V, support, pos, need):
+        iv = [pos[v] for v in V]
+        wl = W[:, iv]
+        Fvv = F[np.ix_(V, V)]
+        laws = {}
+        for e, q in support:
+            v = self.inst_model_idx[self.sleeper_index(e.sleeper)]
+            laws.setdefault(V.index(v), []).append((e, q))
+
+        def deficit(w):
+            D = np.zeros_like(w)
+            dD = np.zeros_like(w)
+            for m, lst in laws.items():
+                for e, q in lst:
+                    d, dd = e.deficit(q, w[:, m], k[V[m]])
+                    D[:, m] += d
+                    dD[:, m] += dd
+            return D, dD
+
+        w = wl.copy()
+        eye = np.eye(len(V))
+        for _ in range(40):
+            D, dD = deficit(w)
+            h = w - wl - D @ Fvv.T
+            if np.max(np.abs(h)) < 1e-12:
+                break
+            J = eye[None, :, :] - Fvv[None, :, :] * dD[:, None, :]
+            w = w - np.linalg.solve(J, h[:, :, None])[:, :, 0]
+        D, _ = deficit(w)
+        return W + D @ F[np.ix_(need, V)].T
+
+    def reactions(self, theta, effects, x_load_m, load_N):
+        """Static support reactions [N] of every model sleeper under loads at
+        ``x_load_m`` (with every accepted support law; no damping)."""
+        from .data import PassageData
+
+        x = np.atleast_1d(np.asarray(x_load_m, float))[None, :]
+        p = PassageData("static", np.zeros(1), np.zeros((1, self.n_channels)), x,
+                        np.atleast_1d(np.asarray(load_N, float)), 1, 1.0, np.zeros(x.shape[1], int),
+                        np.zeros(x.shape[1], int), [""] * self.n_channels)
+        stat = [e for e in effects if e.stage != "damping"]
+        th = np.concatenate([theta[:2], [0.0]] + [theta[s] for e, s in zip(effects, self.layout(effects))
+                                                   if e.stage != "damping"])
+        W, k = self.sleeper_response(th, stat, [p], all_sleepers=True)
+        w = W[0][0]
+        R = k * w
+        for e, sl in zip(stat, self.layout(stat)):
+            if e.stage == "support":
+                v = self.inst_model_idx[self.sleeper_index(e.sleeper)]
+                d, _ = e.deficit(th[sl], np.array([w[v]]), k[v])
+                R[v] -= d[0]
+        self._A.pop(id(p), None)
+        return w, R
+
+    def predict(self, theta, effects, passages, sleeper_cache=None):
+        """Modelled transducer signals (n_t, n_channels) per passage, zero level excluded."""
+        sl = self.layout(effects)
+        key = None
+        if sleeper_cache is not None:
+            key = (tuple(np.round(theta[:3], 14)),) + tuple(
+                (e.key, tuple(theta[s])) for e, s in zip(effects, sl) if e.stage != "channel")
+        if sleeper_cache is not None and key in sleeper_cache:
+            Ws = sleeper_cache[key]
+        else:
+            Ws, _ = self.sleeper_response(theta, effects, passages)
+            if sleeper_cache is not None:
+                sleeper_cache.clear()
+                sleeper_cache[key] = Ws
+        gain = np.ones(self.n_channels)
+        chan = [(e, theta[s]) for e, s in zip(effects, sl) if e.stage == "channel"]
+        for e, q in chan:
+            if hasattr(e, "factor"):
+                gain = gain * e.factor(q, self)
+        out = []
+        for p, W in zip(passages, Ws):
+            Y = W[:, self.chan_sleeper] * gain[None, :]
+            shift = np.zeros(self.n_channels)
+            for e, q in chan:
+                if hasattr(e, "shift"):
+                    shift = shift + e.shift(q, self, p)
+            for c in np.nonzero(shift)[0]:
+                Y[:, c] = np.interp(p.t - shift[c], p.t, Y[:, c])
+            for e, q in chan:
+                if hasattr(e, "add"):
+                    Y = Y + e.add(q, self, p)
+            out.append(Y)
+        return out
+
+    def residuals(self, theta, effects, passages, offsets=None, sleeper_cache=None):
+        """Measured minus modelled per passage, with the per-channel zero levels
+        ``offsets`` [m] (profiled from these passages when ``None``).
+
+        Returns (list of residual arrays, offsets)."""
+        Y = self.predict(theta, effects, passages, sleeper_cache)
+        R = [p.y - m for p, m in zip(passages, Y)]
+        if offsets is None:
+            s = np.zeros(self.n_channels)
+            c = np.zeros(self.n_channels)
+            for r in R:
+                ok = np.isfinite(r)
+                s += np.where(ok, r, 0).sum(0)
+                c += ok.sum(0)
+            offsets = s / np.maximum(c, 1)
+        return [r - offsets[None, :] for r in R], offsets

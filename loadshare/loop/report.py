@@ -1,0 +1,274 @@
+"""What the loop reports: remaining structure, corrected sharing ratios, the HTML section.
+
+Unexplained structure.  After the last accepted effect the residual is
+compared with the noise floor ``sigma_n``.  Structure is reported where the
+residual RMSE exceeds ``ratio * sigma_n``: on a channel, on one axle of the
+train in every passage (a defective wheel), on one passage, or everywhere.
+It is located, described, and never attributed to a cause.
+
+Corrected sharing ratios (paper Eq. 2 with the support reactions in place
+of the displacements): the fitted model's support reactions ``R_i`` under a
+static single axle above Sleeper 1, ``beta_i = R_i / sum R`` over the five
+sleepers 3', 2', 1, 2, 3, and under the paper's dual axle (wheel A above
+Sleeper 1, wheel B one C70E wheelbase, 1.83 m, behind it) over 3' ... 6.
+The displacement-based ratios of the same model are given beside them: a
+voided sleeper moves more than the load it carries.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import io
+
+import numpy as np
+
+MM = 1e3
+C70E_WHEELBASE_M = 1.83
+
+
+def unexplained_structure(data, diag, noise_m, ratio=1.25) -> list:
+    """Located residual structure that no accepted effect explains."""
+    nf = noise_m * MM
+    if not np.isfinite(nf) or nf <= 0:
+        return []
+    lim = ratio * nf
+    out = []
+    per_ch = diag["per_channel_rmse_mm"]
+    per_ax = diag["per_axle_rmse_mm"]
+    vals = np.array([v for v in per_ax.values() if np.isfinite(v)])
+    if vals.size >= 4:
+        med = float(np.median(vals))
+        for key, v in per_ax.items():
+            if v > lim and v > 2.0 * med:
+                veh, ax = key.split(":")
+                names = data.passages[0].vehicle_names if data.passages else []
+                vname = names[int(veh)] if int(veh) < len(names) else veh
+                out.append({"where": {"vehicle": int(veh), "vehicle_type": vname, "axle": int(ax)},
+                            "what": (f"residual near axle {int(ax) + 1} of vehicle {int(veh) + 1} ({vname}) is "
+                                     f"{v:.4f} mm RMS, {v / med:.1f} times that of the other axles, in the passages "
+                                     f"of this train: a wheel- or axle-borne disturbance the track model does not hold")})
+    flagged_axles = bool(out)
+    # channels: group by sleeper when all its channels stand out
+    sleepers = {}
+    for c in data.channels:
+        v = per_ch.get(c.name, np.nan)
+        if np.isfinite(v) and v > lim:
+            sleepers.setdefault(c.sleeper, []).append((c.name, v))
+    med_ch = float(np.nanmedian(list(per_ch.values()))) if per_ch else np.nan
+    for lab, lst in sleepers.items():
+        n_all = sum(1 for c in data.channels if c.sleeper == lab)
+        if flagged_axles and max(v for _, v in lst) < 1.5 * med_ch:
+            continue
+        if len(lst) == n_all and n_all > 1:
+            v = max(v for _, v in lst)
+            out.append({"where": {"sleeper": lab},
+                        "what": f"residual at sleeper {lab} is up to {v:.4f} mm RMS ({v / nf:.1f} x the noise floor)"})
+        else:
+            for name, v in lst:
+                out.append({"where": {"channel": name},
+                            "what": f"residual on channel {name} is {v:.4f} mm RMS ({v / nf:.1f} x the noise floor)"})
+    per_p = diag["per_passage_rmse_mm"]
+    pv = np.array(list(per_p.values()))
+    if pv.size >= 3:
+        med = float(np.median(pv))
+        for name, v in per_p.items():
+            if v > lim and v > 2.0 * med:
+                out.append({"where": {"passage": name},
+                            "what": f"passage {name} leaves {v:.4f} mm RMS, {v / med:.1f} times the median passage"})
+    if not out and diag["rmse_mm"] > lim:
+        out.append({"where": {}, "what": (f"residual of {diag['rmse_mm']:.4f} mm RMS is {diag['rmse_mm'] / nf:.2f} x "
+                                          f"the noise floor over the whole record")})
+    return out
+
+
+def _label_at(x, spacing):
+    k = int(round(-x / spacing)) + 1
+    return str(k) if x <= 1e-9 else f"{int(round(x / spacing)) + 1}'"
+
+
+def _ratios(model, theta, effects, x_loads, q):
+    w, R = model.reactions(theta, effects, x_loads, q)
+    return w, R
+
+
+def corrected_sharing(model, base_fit, final_fit, effects, axle_load_N=225.6e3) -> dict:
+    """Sharing ratios [%] of the baseline and of the fitted model (support reactions)."""
+    d = model.data
+    s = d.spacing_m
+    x1 = float(d.sleeper_x_m[d.sleeper_labels.index("1")]) if "1" in d.sleeper_labels else float(d.sleeper_x_m.max())
+    out = {}
+    for name, xl, offs in (("single_axle", [x1], np.arange(-2, 3)),
+                           ("dual_axle", [x1, x1 - C70E_WHEELBASE_M], np.arange(-2, 6))):
+        xs = x1 - s * offs[::-1][::-1]
+        xs = np.sort(x1 - s * offs)[::-1]
+        idx = [int(np.argmin(np.abs(model.x_model - x))) for x in xs]
+        labels = [_label_at(x - x1, s) for x in xs]
+        q = np.full(len(xl), axle_load_N)
+        w0, R0 = _ratios(model, base_fit.theta, [], xl, q)
+        w1, R1 = _ratios(model, final_fit.theta, effects, xl, q)
+        out[name] = {
+            "sleepers": labels,
+            "baseline_percent": list(100 * R0[idx] / R0[idx].sum()),
+            "corrected_percent": list(100 * R1[idx] / R1[idx].sum()),
+            "displacement_based_percent": list(100 * w1[idx] / w1[idx].sum()),
+            "reaction_kN": list(R1[idx] * 1e-3),
+            "axle_positions_m": list(map(float, xl)),
+        }
+    return out
+
+
+# --------------------------------------------------------------------------- figures
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def figures(result) -> dict:
+    """Base64 PNG figures of the loop (before/after diagnostics)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = result.data
+    out = {}
+    # per sleeper RMSE after each step
+    fig, ax = plt.subplots(figsize=(7, 3))
+    labs = d.sleeper_labels
+    series = [("baseline", result.diagnostics_before["per_sleeper_rmse_mm"])]
+    series += [(f"+ {s.effect.label()}", s.per_sleeper_rmse_mm) for s in result.steps]
+    wbar = 0.8 / len(series)
+    for i, (name, vals) in enumerate(series):
+        ax.bar(np.arange(len(labs)) + i * wbar, [vals[l] for l in labs], wbar, label=name)
+    ax.axhline(result.noise_floor_m * MM, color="k", ls="--", lw=1, label="noise floor")
+    ax.set_xticks(np.arange(len(labs)) + 0.4 - wbar / 2, labs)
+    ax.set_xlabel("sleeper")
+    ax.set_ylabel("residual RMSE [mm]")
+    ax.legend(fontsize=7)
+    out["rmse_per_sleeper"] = _png(fig)
+    # worst channel, one passage, before/after
+    pc = result.diagnostics_before["per_channel_rmse_mm"]
+    worst = max(pc, key=lambda k: pc[k])
+    ci = d.channel_names.index(worst)
+    fig, axs = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    p = d.passages[0]
+    axs[0].plot(p.t, p.y[:, ci] * MM, lw=0.6, label="measured")
+    axs[0].plot(p.t, (result.predictions_after[0][:, ci] + np.nanmean(p.y[:, ci] - result.predictions_after[0][:, ci])) * MM,
+                lw=0.8, label="model after")
+    axs[0].set_ylabel(f"{worst} [mm]")
+    axs[0].legend(fontsize=7)
+    axs[1].plot(p.t, result.residuals_before[0][:, ci] * MM, lw=0.6, label="residual before")
+    axs[1].plot(p.t, result.residuals_after[0][:, ci] * MM, lw=0.6, label="residual after")
+    axs[1].set_xlabel("time [s]")
+    axs[1].set_ylabel("residual [mm]")
+    axs[1].legend(fontsize=7)
+    out["worst_channel"] = _png(fig)
+    # axle-locked residual
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for name, dg in (("before", result.diagnostics_before), ("after", result.diagnostics_after)):
+        al = dg["axle_locked"]
+        ax.plot(al["distance_m"], al["mean_residual_mm"], label=name)
+    ax.set_xlabel("distance of the nearest axle past the sensor [m]")
+    ax.set_ylabel("mean residual [mm]")
+    ax.legend(fontsize=7)
+    out["axle_locked"] = _png(fig)
+    # spectra
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for name, R in (("before", result.residuals_before), ("after", result.residuals_after)):
+        acc, n = None, 512
+        for r in R:
+            for c in range(r.shape[1]):
+                x = r[:, c]
+                x = x[np.isfinite(x)]
+                for a in range(0, x.size - n + 1, n):
+                    f = np.abs(np.fft.rfft((x[a:a + n] - x[a:a + n].mean()) * np.hanning(n))) ** 2
+                    acc = f if acc is None else acc + f
+        if acc is not None:
+            ax.semilogy(np.fft.rfftfreq(n, 1 / d.rate_hz), acc, label=name)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("residual power [a.u.]")
+    ax.legend(fontsize=7)
+    out["spectrum"] = _png(fig)
+    # sharing
+    sh = result.sharing["single_axle"]
+    fig, ax = plt.subplots(figsize=(6, 3))
+    xx = np.arange(len(sh["sleepers"]))
+    ax.bar(xx - 0.27, sh["baseline_percent"], 0.27, label="baseline")
+    ax.bar(xx, sh["corrected_percent"], 0.27, label="corrected (reactions)")
+    ax.bar(xx + 0.27, sh["displacement_based_percent"], 0.27, label="from displacements")
+    ax.set_xticks(xx, sh["sleepers"])
+    ax.set_ylabel("sharing ratio [%]")
+    ax.legend(fontsize=7)
+    out["sharing"] = _png(fig)
+    return out
+
+
+def html_section(result) -> str:
+    """A self-contained HTML fragment (figures embedded as base64 PNG)."""
+    j = result.to_json()
+    e = html.escape
+    rows = [f"<tr><td>baseline</td><td>{{}}</td><td>k = {j['baseline']['k_kN_per_mm']:.2f} kN/mm, "
+            f"EI factor {j['baseline']['EI_factor']:.3f}</td><td></td><td>{j['rmse_before_mm']:.4f}</td><td></td><td></td></tr>"]
+    for a in j["accepted"]:
+        pv = ", ".join(f"{k} = {v:.4g} [{a['interval_95'].get(k, [np.nan, np.nan])[0]:.4g}, "
+                       f"{a['interval_95'].get(k, [np.nan, np.nan])[1]:.4g}]" for k, v in a["params"].items())
+        rows.append(f"<tr><td>{e(a['effect'])}</td><td>{e(str(a['where']))}</td><td>{e(pv)}</td>"
+                    f"<td>{a['delta_bic']:.1f}</td><td>{a['rmse_after_mm']:.4f}</td>"
+                    f"<td>{a['heldout_rmse_before_mm']:.4f} &rarr; {a['heldout_rmse_after_mm']:.4f}</td>"
+                    f"<td>{100 * a['cv_gain']:.1f} %</td></tr>")
+    un = "".join(f"<li>{e(str(u['where']))}: {e(u['what'])}</li>" for u in j["unexplained"]) or "<li>none</li>"
+    figs = figures(result)
+    caps = {"rmse_per_sleeper": "Residual RMSE per sleeper, baseline and after each accepted effect",
+            "worst_channel": "Worst channel of the baseline, first passage: signal, model, residual before/after",
+            "axle_locked": "Mean residual against the position of the nearest axle (before/at/after it)",
+            "spectrum": "Residual power spectrum before and after",
+            "sharing": "Single-axle sharing ratios: baseline, corrected (support reactions), from displacements"}
+    fig_html = "".join(f'<figure><img alt="{e(k)}" src="data:image/png;base64,{v}"/><figcaption>{e(caps[k])}'
+                       f"</figcaption></figure>" for k, v in figs.items())
+    sh = j["sharing"]["single_axle"]
+    share_rows = "".join(f"<tr><td>{e(l)}</td><td>{b:.2f}</td><td>{c:.2f}</td><td>{dd:.2f}</td></tr>" for l, b, c, dd in
+                         zip(sh["sleepers"], sh["baseline_percent"], sh["corrected_percent"], sh["displacement_based_percent"]))
+    d0, d1 = result.diagnostics_before, result.diagnostics_after
+    diag_rows = ""
+    for key, name in (("rmse_mm", "RMSE [mm]"), ("lr_asymmetry", "L/R gain asymmetry"),
+                      ("ljung_box_fraction_rejected", "Ljung-Box: fraction of series not white (p < 0.01)"),
+                      ("correlation_length_samples", "residual correlation length [samples]"),
+                      ("loaded_rmse_mm", "RMSE near loaded axles [mm]"), ("light_rmse_mm", "RMSE near light axles [mm]")):
+        diag_rows += f"<tr><td>{e(name)}</td><td>{d0[key]:.4g}</td><td>{d1[key]:.4g}</td></tr>"
+    diag_rows += (f"<tr><td>spectral lines [Hz]</td><td>{e(str([round(f, 2) for f, _ in d0['spectral_lines_hz']]))}</td>"
+                  f"<td>{e(str([round(f, 2) for f, _ in d1['spectral_lines_hz']]))}</td></tr>")
+    return f"""<section class="loop">
+<h2>Residual loop</h2>
+<p><strong>Verdict.</strong> {e(result.verdict())}</p>
+<table><tr><th>step</th><th>where</th><th>parameters [95 % interval]</th><th>&Delta;BIC</th><th>RMSE after [mm]</th>
+<th>held-out RMSE [mm]</th><th>CV gain</th></tr>{''.join(rows)}</table>
+<p>Noise floor {j['noise_floor_mm']:.4f} mm (quiet parts of the logs); {j['n_passages']} passages at {j['rate_hz']:.0f} Hz.</p>
+<h3>Unexplained structure</h3><ul>{un}</ul>
+<h3>Diagnostics before and after</h3><table><tr><th></th><th>before</th><th>after</th></tr>{diag_rows}</table>
+<h3>Corrected sharing ratios (single axle above Sleeper 1) [%]</h3>
+<table><tr><th>sleeper</th><th>baseline</th><th>corrected</th><th>from displacements</th></tr>{share_rows}</table>
+{fig_html}
+</section>"""
+
+
+def write_html(result, path):
+    """A standalone HTML page holding :func:`html_section`, written atomically."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>loadshare loop</title>"
+            "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
+            "td,th{border:1px solid #ccc;padding:2px 6px}</style></head><body>"
+            + html_section(result) + "</body></html>")
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=path.name + ".tmp-")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(page)
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,154 @@
+"""Which effect is justified: cross-validation over passages and an honest BIC.
+
+Effective sample size.  Residual samples are autocorrelated (the residual
+of a misfit lives on the influence-line length, hundreds of samples), so
+the number of independent samples is
+
+    n_eff = N / tau,    tau = 1 + 2 sum_{k>=1} rho_k                  (1)
+
+the integrated autocorrelation time of the residual (summed until the
+autocorrelation first drops below 0.05), averaged over channels and
+passages, taken from the *worse* of the two models compared (fewer
+independent samples, the conservative side).
+
+Information criterion for Gaussian residuals with ``p`` free parameters:
+
+    BIC = n_eff ln(RSS / N) + p ln(n_eff)                              (2)
+
+and a candidate must lower it by more than ``bic_threshold`` (10: "very
+strong" on Kass and Raftery's scale).
+
+Cross-validation: the passages are split into ``k`` folds; the candidate
+and the current model are both fitted on the other folds (base and
+candidate parameters free, accepted effects held) and scored on the
+held-out one, with the channel zero levels from the training passages.
+The candidate must lower the held-out mean squared error in at least
+``ceil(2k/3)`` folds and on average by ``cv_min_gain`` (relative).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .baseline import _dot, fit_theta, stack
+
+
+def integrated_time(r: np.ndarray, max_lag: int = 400, floor: float = 0.05) -> float:
+    """Integrated autocorrelation time of one residual series [samples], Eq. (1)."""
+    x = r[np.isfinite(r)]
+    if x.size < 8:
+        return 1.0
+    x = x - x.mean()
+    v = x @ x
+    if v <= 0:
+        return 1.0
+    n = x.size
+    m = min(max_lag, n // 4)
+    f = np.fft.rfft(x, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[: m + 1] / v
+    tau = 1.0
+    for k in range(1, m + 1):
+        if ac[k] < floor:
+            break
+        tau += 2.0 * ac[k]
+    return float(tau)
+
+
+def correlation_length(R) -> float:
+    """Sample-weighted mean integrated time over channels and passages."""
+    num = den = 0.0
+    for r in R:
+        for c in range(r.shape[1]):
+            n = np.isfinite(r[:, c]).sum()
+            if n:
+                num += n * integrated_time(r[:, c])
+                den += n
+    return num / den if den else 1.0
+
+
+def bic(rss: float, n: int, p: int, tau: float) -> float:
+    """Eq. (2) with ``n_eff = n / tau``."""
+    ne = max(n / max(tau, 1.0), 2.0)
+    return ne * math.log(max(rss, 1e-300) / n) + p * math.log(ne)
+
+
+def delta_bic(fit_old, fit_new, p_old: int, p_new: int, tau: float) -> float:
+    """``BIC_new - BIC_old`` at a common ``tau`` (negative favours the new model)."""
+    return bic(fit_new.rss, fit_new.n, p_new, tau) - bic(fit_old.rss, fit_old.n, p_old, tau)
+
+
+def folds(n_passages: int, k: int = 4) -> list[np.ndarray]:
+    """Held-out passage indices of ``k`` interleaved folds (k <= n)."""
+    k = max(2, min(k, n_passages))
+    return [np.arange(i, n_passages, k) for i in range(k)]
+
+
+def heldout_mse(model, effects, theta, train, test):
+    """Mean squared held-out residual, zero levels from the training passages."""
+    R, off = model.residuals(theta, effects, train)
+    Rt, _ = model.residuals(theta, effects, test, offsets=off)
+    v = stack(Rt)
+    return _dot(v, v) / max(v.size, 1)
+
+
+def _mask_channels(p, keep):
+    from dataclasses import replace
+
+    y = p.y.copy()
+    y[:, ~keep] = np.nan
+    return replace(p, y=y)
+
+
+def _channel_folds(model, passage_idx, k):
+    """Train/test passage lists for an effect that touches one passage only:
+    its channels are split into ``k`` interleaved groups (the other passages
+    always train)."""
+    P = model.data.passages
+    nc = model.n_channels
+    out = []
+    for g in range(min(k, nc)):
+        test_ch = np.zeros(nc, bool)
+        test_ch[g::k] = True
+        train = [(_mask_channels(p, ~test_ch) if i in passage_idx else p) for i, p in enumerate(P)]
+        test = [_mask_channels(P[i], test_ch) for i in passage_idx]
+        out.append((train, test))
+    return out
+
+
+def cross_validate(model, cur_effects, cur_theta, cand_effects, cand_theta, cand_free, k=4, max_nfev=25):
+    """Held-out MSE of the current model and of the candidate, per fold.
+
+    Folds are over passages; an effect confined to one passage (a single
+    log file) is cross-validated over that passage's channels instead,
+    because no other passage can tell its parameter.
+    Returns (mse_current (k,), mse_candidate (k,))."""
+    P = model.data.passages
+    n = len(P)
+    out_c, out_n = [], []
+    base_free = [0, 1, 2]
+    cand = cand_effects[-1]
+    touched = cand.passages_touched(model) if hasattr(cand, "passages_touched") else None
+    if touched is not None and len(touched) < 2:
+        splits = _channel_folds(model, touched, k)
+    else:
+        splits = []
+        for test_idx in folds(n, k):
+            train_idx = np.setdiff1d(np.arange(n), test_idx)
+            splits.append(([P[i] for i in train_idx], [P[i] for i in test_idx]))
+    for train, test in splits:
+        fc = fit_theta(model, cur_effects, cur_theta, base_free, train, max_nfev=max_nfev)
+        fn = fit_theta(model, cand_effects, cand_theta, sorted(set(base_free) | set(cand_free)), train,
+                       max_nfev=max_nfev)
+        out_c.append(heldout_mse(model, cur_effects, fc.theta, train, test))
+        out_n.append(heldout_mse(model, cand_effects, fn.theta, train, test))
+    return np.array(out_c), np.array(out_n)
+
+
+def cv_verdict(mse_cur, mse_new, min_gain=0.005):
+    """(accepted?, mean relative gain): the rule of the module docstring."""
+    gain = 1.0 - mse_new / mse_cur
+    k = gain.size
+    need = math.ceil(2 * k / 3)
+    ok = bool((gain > 0).sum() >= need and gain.mean() > min_gain)
+    return ok, float(gain.mean())

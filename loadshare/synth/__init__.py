@@ -1,0 +1,24 @@
+"""Physically based synthetic field campaigns (``loadshare synth``).
+
+A finite-element track (two Euler–Bernoulli rails on railpads, rigid
+sleepers with heave and roll, ballast spring and dashpot under each half;
+:mod:`.track`) carries the moving wheels of real consists (DF4, C70E;
+:mod:`.vehicles`) through a linearised Hertz contact with rail roughness
+(:mod:`.irregularity`), integrated by Newmark's average acceleration rule
+(:mod:`.dynamics`, :mod:`.kernels`).  Sensors and DAQ (:mod:`.sensors`)
+turn the response into raw logs in the field format (:mod:`.writer`);
+effects (:mod:`.effects`) alter track, wheels or sensors and are written
+only to the truth files beside the campaign folder.
+
+    cfg = SynthConfig.preset("sandy", n_passages=10, seed=1,
+                             effects=[{"effect": "voided_sleeper", "sleeper": "3", "gap_mm": 0.6}])
+    result = generate(cfg)
+    paths = write_campaign(result, "out/sandy")
+"""
+from .config import SECTION_PRESETS, SynthConfig
+from .generate import SynthResult, build_track, generate, static_sharing
+from .track import SupportLaw, TrackModel, TrackParams
+from .writer import write_campaign
+
+__all__ = ["SynthConfig", "SECTION_PRESETS", "SynthResult", "generate", "write_campaign", "build_track",
+           "static_sharing", "TrackModel", "TrackParams", "SupportLaw"]

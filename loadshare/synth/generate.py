@@ -1,0 +1,385 @@
+"""Campaign generation: config -> passages -> dynamics -> sensor logs + truth.
+
+Per passage the track (with the campaign's effects) is integrated in time
+with the moving wheels of the train (:mod:`loadshare.synth.dynamics`) at
+the accelerometer rate; displacement and load channels are brought to the
+displacement rate by a polyphase anti-aliasing resampler (as a DAQ's
+decimation filter does).  Each passage is one recording of three module
+files with ``lead_in_s`` / ``lead_out_s`` of quiet track around the train.
+
+True sharing ratios (``OUT.truth.json``) come from the static response of
+the same track (effects included):
+
+* single axle: one axle of ``Q = 225.6 kN`` (split left/right as the
+  passages' lateral balance) standing above instrumented sleeper ``k``;
+  ``share_pct`` = support reaction of each neighbour (both halves) / Q,
+  labelled ``3', 2', 1, 2, 3`` around the loaded sleeper ``1`` (``2`` is the
+  next label, at ``x - s``); ``eq2_pct`` the same normalised over the five
+  (the paper's Eq. 2);
+* dual axle: an isolated C70E bogie (1.83 m) in the paper's two
+  configurations (step 1: wheel A 30 mm ahead of Sleeper 1, wheel B above
+  Sleeper 4; step 2: A above Sleeper 1, B 30 mm past Sleeper 4); sleepers
+  ``1..6`` from step 1, ``5', 6'`` are sleepers ``5, 6`` of step 2 mirrored
+  about the bogie centre; normalised to 200 % as the paper does.
+"""
+from __future__ import annotations
+
+import time as _time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import numpy as np
+
+from ..errors import InputError
+from .config import SynthConfig
+from .dynamics import Observables, PassageSimulator
+from .effects import drift_signal, flat_depth, parse_effects
+from .irregularity import rail_roughness
+from .sensors import N_INSTRUMENTED, SIDE_Y, default_channels, highpass_first_order, label_x, to_raw
+from .track import TrackModel
+from .vehicles import VEHICLE_TABLES, train_wheels
+
+G = 9.81
+NOMINAL_AXLE_N = 225.6e3
+BOGIE_C70E_M = 1.83
+
+
+@dataclass
+class SynthResult:
+    """A generated campaign in memory (write it with ``write_campaign``).
+
+    ``logs``: list of dicts ``{"stem", "module", "passage", "t0_s", "dt_s",
+    "n", "channels": {name: raw volts}}`` (``t0_s`` the module's clock at the
+    first sample, clock offset included); ``channels``: the sensor list with
+    the *written* calibration; ``passages``: per-passage truth; ``truth``:
+    the JSON truth; ``truth_arrays``: dict of arrays for ``OUT.truth.nc``.
+    """
+
+    config: SynthConfig
+    channels: list
+    logs: list
+    passages: list
+    truth: dict
+    truth_arrays: dict
+    manifest: dict
+    timing_s: dict = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------- track
+def build_track(cfg: SynthConfig, effects=None):
+    """Track model, effect set and nonlinear laws of a configuration."""
+    p = cfg.track
+    ns, a = p.n_sleepers, p.sleeper_spacing_m
+    centre = -0.5 * (N_INSTRUMENTED - 1) * a
+    x_first = centre - (ns // 2) * a
+    x_sl = x_first + a * np.arange(ns)
+    chans = default_channels(cfg.channel_prefix, a, cfg.acc_depth_m, np.random.default_rng(0))
+    es = parse_effects(cfg.effects if effects is None else effects, x_sl, a, chans, cfg.n_passages)
+    kb = p.ballast_k_N_m * es.stiffness_factor
+    cb = p.ballast_c_Ns_m * es.damping_factor + es.damping_extra
+    tm = TrackModel(p, x_first, kb, cb)
+    laws = es.laws(kb, cb)
+    return tm, es, laws
+
+
+def instrumented_index(tm: TrackModel, label: str) -> int:
+    return tm.sleeper_index(label_x(label, tm.params.sleeper_spacing_m))
+
+
+def static_sharing(tm: TrackModel, laws, left_fraction=0.5, Q=NOMINAL_AXLE_N) -> dict:
+    """True single- and dual-axle sharing ratios of the track (see module doc)."""
+    a = tm.params.sleeper_spacing_m
+    labels5 = ["3'", "2'", "1", "2", "3"]
+    by = {}
+    eq2_all = []
+    for k in range(1, N_INSTRUMENTED + 1):
+        x = label_x(str(k), a)
+        _, R = tm.static([(0, x, left_fraction * Q), (1, x, (1 - left_fraction) * Q)], laws)
+        i = tm.sleeper_index(x)
+        # labels increase toward -x: "2" is at x - a, "2'" at x + a
+        share = np.array([R[i + d].sum() for d in (2, 1, 0, -1, -2)]) / Q * 100.0
+        eq2 = share / share.sum() * 100.0
+        eq2_all.append(eq2)
+        by[str(k)] = {"share_pct": _r(share), "eq2_pct": _r(eq2),
+                      "left_half_pct": _r([R[i + d, 0] / Q * 100 for d in (2, 1, 0, -1, -2)]),
+                      "right_half_pct": _r([R[i + d, 1] / Q * 100 for d in (2, 1, 0, -1, -2)])}
+    single = {"labels": labels5, "axle_load_kN": Q / 1e3, "by_sleeper": by,
+              "mean_eq2_pct": _r(np.mean(eq2_all, axis=0))}
+    # dual axle
+    xa1, xa2 = 0.030, 0.0
+    steps = []
+    for xa in (xa1, xa2):
+        xb = xa - BOGIE_C70E_M
+        loads = []
+        for xw in (xa, xb):
+            loads += [(0, xw, left_fraction * Q), (1, xw, (1 - left_fraction) * Q)]
+        _, R = tm.static(loads, laws)
+        steps.append({str(k): float(R[tm.sleeper_index(label_x(str(k), a))].sum() / Q * 100)
+                      for k in range(1, N_INSTRUMENTED + 1)})
+    vals = [steps[1]["6"], steps[1]["5"]] + [steps[0][str(k)] for k in range(1, 7)]
+    vals = np.array(vals)
+    dual = {"labels": ["6'", "5'", "1", "2", "3", "4", "5", "6"], "ratios_pct": _r(vals / vals.sum() * 200.0),
+            "step1": {"wheel_A_x_m": xa1, "wheel_B_x_m": xa1 - BOGIE_C70E_M, "share_pct": _rd(steps[0])},
+            "step2": {"wheel_A_x_m": xa2, "wheel_B_x_m": xa2 - BOGIE_C70E_M, "share_pct": _rd(steps[1])},
+            "bogie_axle_spacing_m": BOGIE_C70E_M}
+    return {"single_axle": single, "dual_axle": dual}
+
+
+def _r(v, nd=4):
+    return [round(float(x), nd) for x in np.asarray(v).ravel()]
+
+
+def _rd(d, nd=4):
+    return {k: round(float(v), nd) for k, v in d.items()}
+
+
+# ----------------------------------------------------------------------------- passages
+def draw_passages(cfg: SynthConfig, rng: np.random.Generator) -> list:
+    consists = cfg.consist_list()
+    out = []
+    for k in range(cfg.n_passages):
+        lo, hi = cfg.speed_kmh_range
+        v_kmh = float(rng.uniform(lo, hi))
+        direction = 1 if rng.uniform() < cfg.direction_mix else -1
+        loaded = bool(rng.uniform() < cfg.loaded_fraction)
+        jitter = float(rng.uniform(-0.1, 0.1) * cfg.passage_interval_s)
+        out.append({"passage": f"run{k + 1:02d}", "index": k, "consist": consists[k % len(consists)],
+                    "direction": direction, "speed_mps": v_kmh / 3.6, "speed_kmh_crew": 5.0 * round(v_kmh / 5.0),
+                    "loaded": loaded,
+                    "t_record_start_s": round(10.0 + k * cfg.passage_interval_s + (jitter if k else 0.0), 3)})
+    return out
+
+
+def _observables(tm: TrackModel, sim: PassageSimulator, chans):
+    rows = []
+    p = tm.params
+    for c in chans:
+        s = instrumented_index(tm, c.sleeper)
+        if c.quantity == "displacement":
+            d, w = tm.sleeper_point(s, c.y_m)
+            rows.append((c.name, d, w, (1.0, 0.0, 0.0), None))
+        elif c.quantity == "rail_seat_load":
+            d, w = tm.seat(s, 0 if c.side == "L" else 1)
+            rows.append((c.name, d, w, (p.pad_k_N_m, p.pad_c_Ns_m, 0.0), None))
+        else:
+            d, w = tm.sleeper_point(s, c.y_m)
+            rows.append((c.name, d, w, (0.0, 0.0, 1.0), None))
+    for k in range(1, N_INSTRUMENTED + 1):
+        s = instrumented_index(tm, str(k))
+        for side in (0, 1):
+            d, w = tm.half(s, side)
+            rows.append((f"R{k}{'LR'[side]}", d, w, (tm.ballast_k[s, side], tm.ballast_c[s, side], 0.0),
+                         sim.nl_index(s, side)))
+    return Observables.build(rows)
+
+
+def _simulate_one(cfg, tm, sim, obs, es, pas, rough, rough_x0, rough_dx, rng):
+    fs = cfg.acc_rate_hz
+    dt = 1.0 / fs
+    names, lay, loads, wh = train_wheels(pas["consist"], pas["loaded"], es.left_fraction)
+    for fl in es.flats:
+        if pas["index"] not in fl["passages"]:
+            continue
+        if fl["by"] == "axle":
+            axles = [a for a in fl["index"] if a < lay.n_axles]
+        else:
+            axles = [a for a in range(lay.n_axles) if lay.vehicle_index[a] in fl["index"]]
+        for a in axles:
+            for side in fl["sides"]:
+                j = 2 * a + side
+                D = wh.diameter_m[j]
+                wh.flat_len_m[j] = fl["length_m"]
+                wh.flat_depth_m[j] = fl["depth_m"] if fl["depth_m"] is not None else flat_depth(fl["length_m"], D)
+                wh.flat_phase_m[j] = rng.uniform(0.0, np.pi * D)
+    v, direction = pas["speed_mps"], pas["direction"]
+    x0r, x1r = tm.x_nodes[0], tm.x_nodes[-1]
+    x_front0 = x0r if direction > 0 else x1r
+    n_sim = int(np.ceil((x1r - x0r + lay.offset_m[-1] + 0.05) / v * fs)) + 1
+    out, newton = sim.run(wh, v, direction, x_front0, n_sim, rough, rough_x0, rough_dx, obs)
+    n_lead = int(round(cfg.lead_in_s * fs))
+    n_tail = int(round(cfg.lead_out_s * fs))
+    up = Fraction(cfg.disp_rate_hz / cfg.acc_rate_hz).limit_denominator(50)
+    total = n_lead + 1 + n_sim + n_tail
+    total = int(np.ceil(total / up.denominator) * up.denominator)
+    full = np.zeros((total, out.shape[1]))
+    full[n_lead + 1:n_lead + 1 + n_sim] = out
+    t_sim0 = pas["t_record_start_s"] + n_lead * dt
+    # true axle times above each instrumented sleeper
+    a = tm.params.sleeper_spacing_m
+    times = {}
+    for k in range(1, N_INSTRUMENTED + 1):
+        xk = label_x(str(k), a)
+        times[str(k)] = [round(float(t_sim0 + (direction * (xk - x_front0) + s) / v), 6) for s in lay.offset_m]
+    return {"full": full, "n_total": total, "newton": newton, "layout": lay, "names": names, "loads": loads,
+            "axle_times_s": times, "t_sim0": t_sim0, "wheels": wh}
+
+
+def generate(config: SynthConfig) -> SynthResult:
+    """Generate a synthetic campaign in memory (deterministic for ``config.seed``)."""
+    from scipy.signal import resample_poly
+
+    t_start = _time.perf_counter()
+    cfg = config
+    cfg.validate()
+    ss = np.random.SeedSequence(int(cfg.seed))
+    rng_cal, rng_rough, rng_pas, rng_drift, *rng_noise = [np.random.default_rng(s) for s in
+                                                          ss.spawn(4 + 2 * cfg.n_passages)]
+    tm, es, laws = build_track(cfg)
+    a = tm.params.sleeper_spacing_m
+    chans = default_channels(cfg.channel_prefix, a, cfg.acc_depth_m, rng_cal)
+    fs = cfg.acc_rate_hz
+    sim = PassageSimulator(tm, 1.0 / fs, laws)
+    obs = _observables(tm, sim, chans)
+    rough_dx = 0.001
+    rough_x0 = tm.x_nodes[0] - 0.1
+    rough = np.vstack([rail_roughness(rng_rough, rough_x0, tm.x_nodes[-1] - tm.x_nodes[0] + 0.2, rough_dx,
+                                      cfg.roughness_rms_um * 1e-6, *cfg.roughness_lambda_m) for _ in range(2)])
+    passages = draw_passages(cfg, rng_pas)
+    # recordings never overlap: a passage starts after the previous one ended
+    t_free = -np.inf
+    for pas in passages:
+        lay = train_wheels(pas["consist"], True)[1]
+        dur = cfg.lead_in_s + cfg.lead_out_s + (tm.x_nodes[-1] - tm.x_nodes[0] + lay.offset_m[-1]) / pas["speed_mps"]
+        pas["t_record_start_s"] = round(max(pas["t_record_start_s"], t_free + 5.0), 3)
+        t_free = pas["t_record_start_s"] + dur + 1.0
+    t_setup = _time.perf_counter()
+
+    def one(k):
+        return _simulate_one(cfg, tm, sim, obs, es, passages[k], rough, rough_x0, rough_dx, rng_noise[2 * k])
+
+    if cfg.n_jobs > 1 and cfg.n_passages > 1:
+        with ThreadPoolExecutor(max_workers=int(cfg.n_jobs)) as ex:
+            sims = list(ex.map(one, range(cfg.n_passages)))
+    else:
+        sims = [one(k) for k in range(cfg.n_passages)]
+    t_dyn = _time.perf_counter()
+
+    up = Fraction(cfg.disp_rate_hz / cfg.acc_rate_hz).limit_denominator(50)
+    col = {n: i for i, n in enumerate(obs.names)}
+    acc_att = np.exp(-cfg.acc_depth_m / cfg.acc_attenuation_depth_m)
+    noise_sd = {"displacement": cfg.disp_noise_mm, "acceleration": cfg.acc_noise_g,
+                "rail_seat_load": cfg.load_noise_kN}
+    to_unit = {"displacement": 1e3, "acceleration": 1.0 / G, "rail_seat_load": 1e-3}
+    drift_state = {}
+    logs, ptruth = [], []
+    tr_time, tr_reac, tr_disp, tr_load, tr_pass = [], [], [], [], []
+    tr_time_acc, tr_acc = [], []
+    disp_names = [c.name for c in chans if c.quantity == "displacement"]
+    for k, (pas, res) in enumerate(zip(passages, sims)):
+        rng = rng_noise[2 * k + 1]
+        full = res["full"]
+        slow = resample_poly(full, up.numerator, up.denominator, axis=0)
+        n_slow = slow.shape[0]
+        t_rec = pas["t_record_start_s"]
+        t_fast = t_rec + np.arange(res["n_total"]) / fs
+        t_slow = t_rec + np.arange(n_slow) / cfg.disp_rate_hz
+        phys = {}
+        for c in chans:
+            if c.quantity == "acceleration":
+                x = highpass_first_order(full[:, col[c.name]] * acc_att, cfg.acc_highpass_hz, fs) * to_unit[c.quantity]
+                t = t_fast
+            else:
+                x = slow[:, col[c.name]] * to_unit[c.quantity]
+                t = t_slow
+            x = x + noise_sd[c.quantity] * rng.standard_normal(x.size)
+            for (ch, rate, kind, ie) in es.drifts:
+                if ch == c.name:
+                    t0, w0 = drift_state.get((ch, ie), (0.0, 0.0))
+                    d = drift_signal(t, rate, kind, rng_drift, t0, w0)
+                    drift_state[(ch, ie)] = (float(t[-1]), float(d[-1]))
+                    x = x + d
+            phys[c.name] = x
+        files = []
+        for mod in ("modA", "modB", "modC"):
+            mchans = [c for c in chans if c.module == mod]
+            stem = f"{pas['passage']}_{mod}"
+            rate = fs if mod == "modC" else cfg.disp_rate_hz
+            n = res["n_total"] if mod == "modC" else n_slow
+            off = es.log_offset(mod, stem)
+            logs.append({"stem": stem, "module": mod, "passage": pas["passage"], "t0_s": t_rec + off,
+                         "dt_s": 1.0 / rate, "n": n, "clock_offset_s": off,
+                         "channels": {c.name: to_raw(phys[c.name], c.gain, c.offset, cfg.adc_bits, cfg.adc_range_V)
+                                      for c in mchans}})
+            files.append(stem)
+        lay = res["layout"]
+        ptruth.append({"passage": pas["passage"], "consist": pas["consist"], "vehicles": res["names"],
+                       "direction": pas["direction"], "speed_mps": round(pas["speed_mps"], 6),
+                       "speed_kmh": round(pas["speed_mps"] * 3.6, 4), "speed_kmh_crew": pas["speed_kmh_crew"],
+                       "loaded": pas["loaded"], "t_record_start_s": t_rec,
+                       "t_record_end_s": round(float(t_fast[-1]), 6), "files": files,
+                       "axle_offset_m": _r(lay.relative_to_first_axle(), 6),
+                       "axle_load_kN": _r(res["loads"] / 1e3, 4), "axle_vehicle": [int(v) for v in lay.vehicle_index],
+                       "axle_times_s": res["axle_times_s"], "max_newton_iterations": int(res["newton"])})
+        tr_time.append(t_slow)
+        tr_pass.append(np.full(n_slow, k, dtype=np.int32))
+        tr_reac.append(np.stack([[slow[:, col[f"R{j}{s}"]] for s in "LR"] for j in range(1, N_INSTRUMENTED + 1)],
+                                axis=0).transpose(2, 0, 1))
+        tr_disp.append(np.stack([[slow[:, col[f"{cfg.channel_prefix}D{s}{j}"]] for s in "LCR"]
+                                 for j in range(1, N_INSTRUMENTED + 1)], axis=0).transpose(2, 0, 1))
+        tr_load.append(np.stack([slow[:, col[c.name]] for c in chans if c.quantity == "rail_seat_load"], axis=1))
+        tr_time_acc.append(t_fast)
+        tr_acc.append(np.stack([full[:, col[c.name]] * acc_att for c in chans if c.quantity == "acceleration"],
+                               axis=1))
+    # calibration as written in sensors.csv (a wrong gain is the effect)
+    written = []
+    for c in chans:
+        c2 = type(c)(**{**c.__dict__})
+        c2.gain = c.gain * es.gain_factor.get(c.name, 1.0)
+        written.append(c2)
+    sharing = static_sharing(tm, laws, es.left_fraction)
+    t_stat = _time.perf_counter()
+    manifest = campaign_manifest(cfg, logs)
+    truth = {
+        "format": "loadshare-synth-truth", "version": 1,
+        "campaign_id": manifest["campaign"]["id"], "section": cfg.section, "seed": int(cfg.seed),
+        "effects": [dict(e) for e in es.effects],
+        "units": {"speed_mps": "m/s", "axle_times_s": "s since campaign start_time", "share_pct": "% of axle load",
+                  "support_reaction": "N", "sleeper_displacement": "m, positive downward"},
+        "track": {"sleeper_spacing_m": a, "n_sleepers": tm.params.n_sleepers,
+                  "elements_per_bay": tm.params.elements_per_bay, "rail_EI_Nm2": tm.params.rail_EI,
+                  "rail_mass_kg_m": tm.params.rail_mass_kg_m, "pad_k_N_m": tm.params.pad_k_N_m,
+                  "pad_c_Ns_m": tm.params.pad_c_Ns_m, "sleeper_mass_kg": tm.params.sleeper_mass_kg,
+                  "ballast_k_N_m": {str(k): _r(tm.ballast_k[instrumented_index(tm, str(k))], 6)
+                                    for k in range(1, N_INSTRUMENTED + 1)},
+                  "ballast_c_Ns_m": {str(k): _r(tm.ballast_c[instrumented_index(tm, str(k))], 6)
+                                     for k in range(1, N_INSTRUMENTED + 1)},
+                  "roughness_rms_um": cfg.roughness_rms_um, "roughness_lambda_m": list(cfg.roughness_lambda_m)},
+        "sensors": {"true_gain": {c.name: c.gain for c in chans},
+                    "written_gain": {c.name: c.gain for c in written},
+                    "clock_offset_s": {lg["stem"]: lg["clock_offset_s"] for lg in logs if lg["clock_offset_s"]},
+                    "acc_attenuation_factor": float(acc_att)},
+        "lateral_left_fraction": es.left_fraction,
+        "passages": ptruth,
+        **sharing,
+    }
+    arrays = {"time": np.concatenate(tr_time), "passage": np.concatenate(tr_pass),
+              "support_reaction": np.concatenate(tr_reac), "sleeper_displacement": np.concatenate(tr_disp),
+              "rail_seat_load": np.concatenate(tr_load), "time_acc": np.concatenate(tr_time_acc),
+              "ballast_acceleration": np.concatenate(tr_acc), "disp_channels": disp_names}
+    t_end = _time.perf_counter()
+    timing = {"setup": t_setup - t_start, "dynamics": t_dyn - t_setup, "signals": t_stat - t_dyn,
+              "total": t_end - t_start}
+    return SynthResult(cfg, written, logs, ptruth, truth, arrays, manifest, timing)
+
+
+def campaign_manifest(cfg: SynthConfig, logs) -> dict:
+    """The content of campaign.toml (nothing about effects)."""
+    ext = "csv" if cfg.fmt == "csv" else "tdms"
+    cid = cfg.campaign_id or f"SYN-{cfg.section}-{int(cfg.seed)}"
+    p = cfg.track
+    return {
+        "campaign": {"id": cid, "section": cfg.section, "start_time": cfg.start_time,
+                     "notes": "train passages over seven instrumented sleepers"},
+        "track": {"sleeper_spacing_m": p.sleeper_spacing_m, "sleeper_length_m": p.sleeper_length_m,
+                  "rail": "CHN60N", "rail_mass_kg_m": p.rail_mass_kg_m, "ballast_depth_m": 0.35,
+                  "gauge_m": p.gauge_m},
+        "vehicles": {k: dict(v) for k, v in VEHICLE_TABLES.items()},
+        "daq": {"files": [f"data/{lg['stem']}.{ext}" for lg in logs]},
+    }
+
+
+def check_output_dir(out_dir) -> None:
+    import os
+    if os.path.exists(out_dir):
+        raise InputError("output folder exists already (use --force to replace it)", file=out_dir)
