@@ -50,6 +50,7 @@ from .consist import axle_layout
 from .errors import DataQualityWarning, InputError
 from .manifest import Manifest, read_manifest
 from .readers import read_log
+from .readers.kernels import nan_stats
 
 CHUNK_SAMPLES = 1 << 18
 GAP_S = 0.1
@@ -201,15 +202,9 @@ def plan_streams(manifest: Manifest, logs) -> tuple[list, list]:
     return streams, findings
 
 
-def _calibrate(sensor, raw):
-    """SI value = f_unit * (gain * raw + offset), stored as float32."""
-    a = sensor.si_factor * sensor.gain
-    b = sensor.si_factor * sensor.offset
-    out = np.empty(raw.shape, dtype=np.float32)
-    np.multiply(raw, a, out=out, casting="unsafe")
-    if b:
-        out += np.float32(b)
-    return out
+def _calibration(sensor):
+    """``(a, b)`` of SI value = a * raw + b = f_unit * (gain * raw + offset)."""
+    return sensor.si_factor * sensor.gain, sensor.si_factor * sensor.offset
 
 
 def _merge_overlap(st: Stream, pp: PlannedPart, block, rows, values, group, folder):
@@ -262,6 +257,13 @@ def _merge_overlap(st: Stream, pp: PlannedPart, block, rows, values, group, fold
     return filled
 
 
+def _small_cache(var, chunk_bytes):
+    """Samples are written in time order, so a variable needs room for the
+    chunk being filled and the next one; the library default (tens of MB per
+    variable) would make memory grow with the number of channels."""
+    var.set_var_chunk_cache(size=2 * chunk_bytes + (1 << 16), nelems=37, preemption=1.0)
+
+
 def _create_stream(root, st: Stream, manifest: Manifest, chunk, compress):
     g = root.createGroup(layout.SIGNALS).createGroup(st.name) if layout.SIGNALS not in root.groups \
         else root.groups[layout.SIGNALS].createGroup(st.name)
@@ -269,6 +271,7 @@ def _create_stream(root, st: Stream, manifest: Manifest, chunk, compress):
     chunks = (max(1, min(chunk, st.n)),)
     comp = dict(zlib=True, complevel=int(compress), shuffle=True) if compress else {}
     tv = g.createVariable("time", "f8", ("time",), chunksizes=chunks, **comp)
+    _small_cache(tv, chunks[0] * 8)
     tv.units = layout.time_units(manifest.start_time)
     tv.standard_name = layout.TIME_STANDARD_NAME
     tv.long_name = "time since campaign start"
@@ -280,6 +283,7 @@ def _create_stream(root, st: Stream, manifest: Manifest, chunk, compress):
     for c in st.channels:
         s = manifest.sensor(c)
         v = g.createVariable(c, "f4", ("time",), chunksizes=chunks, fill_value=np.float32(np.nan), **comp)
+        _small_cache(v, chunks[0] * 4)
         v.units = layout.QUANTITY_UNITS[s.quantity]
         v.long_name = layout.long_name(c, s.quantity, s.sleeper, s.side)
         v.quantity = s.quantity
@@ -299,24 +303,30 @@ class _Stats:
     """Missing count, range and runs of missing samples of one channel,
     accumulated block by block in stream order."""
 
-    def __init__(self):
+    def __init__(self, gap_samples):
+        self.gap_samples = gap_samples
         self.n_nan = 0
         self.lo, self.hi = math.inf, -math.inf
-        self.runs = []
+        self.runs = []  # only runs of at least gap_samples: memory stays bounded
         self.open = None  # start index of a run reaching the end of the last block
 
+    def _close(self, s, e):
+        if e - s >= self.gap_samples:
+            self.runs.append((s, e))
+
     def add(self, x, a):
-        miss = np.isnan(x)
-        k = int(np.count_nonzero(miss))
+        if x.size == 0:
+            return
+        k, lo, hi = nan_stats(x)
         self.n_nan += k
-        if k < x.size:
-            self.lo = min(self.lo, float(np.fmin.reduce(x)))
-            self.hi = max(self.hi, float(np.fmax.reduce(x)))
+        self.lo = min(self.lo, lo)
+        self.hi = max(self.hi, hi)
         if k == 0:
             if self.open is not None:
-                self.runs.append((self.open, a))
+                self._close(self.open, a)
                 self.open = None
             return
+        miss = np.isnan(x)
         edges = np.diff(miss.view(np.int8), prepend=np.int8(0), append=np.int8(0))
         starts = np.flatnonzero(edges == 1) + a
         ends = np.flatnonzero(edges == -1) + a
@@ -324,19 +334,18 @@ class _Stats:
             if s == a and self.open is not None:
                 s, self.open = self.open, None
             elif self.open is not None:
-                self.runs.append((self.open, a))
+                self._close(self.open, a)
                 self.open = None
             if e == a + x.size:
                 self.open = s
             else:
-                self.runs.append((s, e))
+                self._close(s, e)
 
-    def result(self, n, tvar, gap_samples):
+    def result(self, n, tvar):
         if self.open is not None:
-            self.runs.append((self.open, n))
+            self._close(self.open, n)
             self.open = None
-        long_gaps = [(s, e) for s, e in self.runs if e - s >= gap_samples]
-        spans = [(float(tvar[s]), float(tvar[e - 1]), e - s) for s, e in long_gaps]
+        spans = [(float(tvar[s]), float(tvar[e - 1]), e - s) for s, e in self.runs]
         constant = self.hi - self.lo <= 0
         return dict(missing=self.n_nan / max(1, n), dead=(self.n_nan == n) or constant, all_nan=(self.n_nan == n),
                     constant=self.lo if constant and self.n_nan < n else None, gaps=spans)
@@ -344,15 +353,17 @@ class _Stats:
 
 def _write_stream(g, st: Stream, manifest: Manifest, progress, gap_samples):
     """Write every part of a stream; returns the per-channel statistics."""
-    sensors = {c: manifest.sensor(c) for c in st.channels}
+    scale = {c: _calibration(manifest.sensor(c)) for c in st.channels}
     tvar = g.variables["time"]
     variables = {c: g.variables[c] for c in st.channels}
-    stats = {c: _Stats() for c in st.channels}
+    for v in [tvar, *variables.values()]:
+        v.set_auto_maskandscale(False)  # values are final: no masking work on the way out
+    stats = {c: _Stats(gap_samples) for c in st.channels}
     filled = False
     for pp in st.planned:
         part = pp.part
-        for block in part.blocks(st.channels, on_bytes=progress):
-            values = {c: _calibrate(sensors[c], block.values[c]) for c in st.channels}
+        for block in part.blocks(st.channels, on_bytes=progress, scale=scale):
+            values = block.values
             m = block.time.size
             lo = min(max(0, pp.n_overlap - block.start), m)  # rows before `lo` overlap earlier files
             if lo > 0:
@@ -367,7 +378,7 @@ def _write_stream(g, st: Stream, manifest: Manifest, progress, gap_samples):
                     stats[c].add(x, a)
     if filled:  # samples written earlier were completed from an overlapping file: count again
         return _channel_stats(g, st, gap_samples)
-    return {c: stats[c].result(st.n, tvar, gap_samples) for c in st.channels}
+    return {c: stats[c].result(st.n, tvar) for c in st.channels}
 
 
 def _channel_stats(g, st: Stream, gap_samples):
@@ -375,10 +386,10 @@ def _channel_stats(g, st: Stream, gap_samples):
     out = {}
     for c in st.channels:
         var = g.variables[c]
-        acc = _Stats()
+        acc = _Stats(gap_samples)
         for a in range(0, st.n, _STATS_SLICE):
             acc.add(np.asarray(var[a: a + _STATS_SLICE], dtype=np.float32), a)
-        out[c] = acc.result(st.n, g.variables["time"], gap_samples)
+        out[c] = acc.result(st.n, g.variables["time"])
     return out
 
 
@@ -466,6 +477,7 @@ def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, 
     root = None
     try:
         root = netCDF4.Dataset(tmp, "w", format="NETCDF4")
+        root.set_fill_off()  # every sample is written: no pre-fill of the chunks
         root.setncatts(_root_attrs(manifest, now))
         stats = {}
         for st in streams:

@@ -3,11 +3,11 @@
 Method
 ------
 1. **Activity.**  Every sleeper displacement signal (rail-seat mean, see
-   :mod:`loadshare.sleepers`) is cut into blocks of ``block_s``; a block is
-   active when its peak-to-peak exceeds ``k_noise`` times the quiet level
-   (10th percentile of block peak-to-peak over the record) and
-   ``rel_threshold`` of the record's largest block.  Active runs closer than
-   ``min_gap_s`` are one passage.  With a crew ``passages.csv`` its windows
+   :mod:`loadshare.sleepers`) is averaged over blocks of ``block_s``; a
+   block is active when its departure from a running median (the quiet
+   baseline) stands ``k_noise`` robust standard deviations above the
+   block-to-block noise (:func:`find_active_windows`).  Active runs closer
+   than ``min_gap_s`` are one passage.  With a crew ``passages.csv`` its windows
    are used, and the data are checked against them.
 2. **Direction.**  The lag ``tau_k`` of each sleeper's signal behind a
    reference sleeper (cross-correlation, parabolic sub-sample refinement)
@@ -88,21 +88,15 @@ class Passage:
 # --------------------------------------------------------------------------- activity
 
 
-def _block_ptp(t, w, block_s):
-    """Peak-to-peak of ``w`` per block of ``block_s`` seconds; NaN-aware."""
-    if t.size == 0:
-        return np.empty(0), np.empty(0)
-    idx = np.floor((t - t[0]) / block_s).astype(np.int64)
-    n = int(idx[-1]) + 1
-    hi = np.full(n, -np.inf)
-    lo = np.full(n, np.inf)
+def _block_mean(t, w, block_s, t_lo):
+    """Mean of ``w`` per block of ``block_s`` seconds on the grid starting at ``t_lo``; NaN-aware."""
+    idx = np.floor((t - t_lo) / block_s).astype(np.int64)
     good = np.isfinite(w)
-    np.maximum.at(hi, idx[good], w[good])
-    np.minimum.at(lo, idx[good], w[good])
-    ptp = hi - lo
-    ptp[~np.isfinite(ptp)] = np.nan
-    tb = t[0] + (np.arange(n) + 0.5) * block_s
-    return tb, ptp
+    n = int(idx.max()) + 1 if idx.size else 0
+    s = np.bincount(idx[good], weights=w[good], minlength=n)
+    c = np.bincount(idx[good], minlength=n)
+    with np.errstate(invalid="ignore"):
+        return idx, np.where(c > 0, s / np.maximum(c, 1), np.nan)
 
 
 def _stream_span(tree, channel):
@@ -111,9 +105,20 @@ def _stream_span(tree, channel):
     return float(t[0]), float(t[-1])
 
 
-def find_active_windows(tree, sleepers, *, block_s=0.1, k_noise=8.0, rel_threshold=0.03,
-                        min_gap_s=3.0, min_len_s=0.3, pad_s=1.0, chunk_s=600.0):
-    """Time windows [t0, t1] (s) that hold train activity, from the data alone."""
+def find_active_windows(tree, sleepers, *, block_s=0.1, k_noise=12.0, rel_threshold=0.01,
+                        baseline_s=60.0, min_gap_s=3.0, min_len_s=0.3, pad_s=1.0, chunk_s=600.0):
+    """Time windows [t0, t1] (s) that hold train activity, from the data alone.
+
+    Activity of a block is the largest departure, over sleepers, of the
+    block mean from a running median of block means over ``baseline_s``
+    (so slow drift is not a train).  Averaging over a block makes even an
+    empty wagon on stiff sandy track stand far above the transducer noise.
+    The threshold is ``k_noise`` robust standard deviations of the
+    block-to-block change, and at least ``rel_threshold`` of the record's
+    largest departure.
+    """
+    from scipy.ndimage import median_filter
+
     t_lo, t_hi = np.inf, -np.inf
     for s in sleepers:
         for ch in s.used:
@@ -121,47 +126,49 @@ def find_active_windows(tree, sleepers, *, block_s=0.1, k_noise=8.0, rel_thresho
             t_lo, t_hi = min(t_lo, a), max(t_hi, b)
     if not np.isfinite(t_lo):
         return []
-    grid = np.arange(t_lo, t_hi + block_s, block_s)
-    act = np.full(grid.size, np.nan)
+    n_blocks = int(np.floor((t_hi - t_lo) / block_s)) + 1
+    grid = t_lo + (np.arange(n_blocks) + 0.5) * block_s
+    means = np.full((len(sleepers), n_blocks), np.nan)
     # walk the record in chunks so that memory stays bounded on long campaigns
     for c0 in np.arange(t_lo, t_hi + 1e-9, chunk_s):
         c1 = min(c0 + chunk_s, t_hi)
-        for s in sleepers:
+        for k, s in enumerate(sleepers):
             t, w = sleeper_displacement(tree, s, c0, c1)
             if t.size < 2:
                 continue
-            tb, ptp = _block_ptp(t, w, block_s)
-            gi = np.clip(np.round((tb - t_lo) / block_s - 0.5).astype(int), 0, grid.size - 1)
-            cur = act[gi]
-            act[gi] = np.where(np.isnan(cur), ptp, np.fmax(cur, ptp))
+            idx, m = _block_mean(t, w, block_s, t_lo)
+            ii = np.arange(m.size)
+            ok = np.isfinite(m) & (ii < n_blocks)
+            means[k, ii[ok]] = m[ok]
+    act = np.full(n_blocks, np.nan)
+    noise = []
+    for k in range(len(sleepers)):
+        m = means[k]
+        good = np.isfinite(m)
+        if good.sum() < 10:
+            continue
+        filled = np.interp(np.arange(n_blocks), np.flatnonzero(good), m[good])
+        base = median_filter(filled, size=max(3, int(baseline_s / block_s) | 1), mode="nearest")
+        dev = np.where(good, np.abs(m - base), np.nan)
+        act = np.fmax(act, dev)
+        d = np.diff(m[good])
+        noise.append(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2.0))
     finite = act[np.isfinite(act)]
     if finite.size == 0:
         return []
-    quiet = np.percentile(finite, 10)
-    big = np.percentile(finite, 99.9)
-    thr = max(k_noise * quiet, rel_threshold * big)
+    thr = max(k_noise * (np.median(noise) if noise else 0.0), rel_threshold * np.max(finite))
     on = np.nan_to_num(act, nan=0.0) > thr
-    runs = []
-    i = 0
-    while i < on.size:
-        if on[i]:
-            j = i
-            while j + 1 < on.size and on[j + 1]:
-                j += 1
-            runs.append([grid[i] - block_s / 2, grid[j] + block_s / 2])
-            i = j + 1
-        else:
-            i += 1
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
+    runs = [[grid[a] - block_s / 2, grid[b - 1] + block_s / 2] for a, b in zip(edges[::2], edges[1::2])]
     merged = []
     for r in runs:
         if merged and r[0] - merged[-1][1] < min_gap_s:
             merged[-1][1] = r[1]
         else:
             merged.append(list(r))
+    merged = [r for r in merged if r[1] - r[0] >= min_len_s]
     out = []
     for k, (a, b) in enumerate(merged):
-        if b - a < min_len_s:
-            continue
         lo = a - pad_s
         hi = b + pad_s
         if k > 0:
@@ -328,7 +335,8 @@ def analyse_window(tree, sleepers: list[SleeperChannels], t0: float, t1: float, 
                        if len(v.axle_positions_m) > 1), default=1.5)
     v_guess = v_lag if np.isfinite(v_lag) and 2.0 < v_lag < 100.0 else 12.5
     fz = np.nan_to_num(f)
-    peaks, _ = signal.find_peaks(fz, height=0.25 * np.max(fz),
+    # empty wagons load the track about a quarter as much as a locomotive
+    peaks, _ = signal.find_peaks(fz, height=0.08 * np.max(fz), prominence=0.04 * np.max(fz),
                                  distance=max(1, int(0.6 * min_spacing / v_guess / dt)))
     if peaks.size == 0:
         raise InputError(f"passage {passage_id}: no axle peaks found in {t0:.1f}-{t1:.1f} s")

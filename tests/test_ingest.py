@@ -197,3 +197,30 @@ def test_cli_ingest_and_info(tmp_path, capsys):
     for needle in ("T-001", "rate_2000hz", "2000 Hz", "data/disp.csv", "SDC1", "displacement", "m s-2",
                    "P1", "DF4+C70E*2", "sha256", "long gaps (0)", "0.600 m"):
         assert needle in text, needle
+
+
+def test_gap_runs_across_blocks_match_a_brute_force_count():
+    from loadshare.ingest import _Stats
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        n = int(rng.integers(1, 300))
+        x = rng.random(n).astype(np.float32)
+        x[rng.random(n) < rng.random() * 0.9] = np.nan
+        g = int(rng.integers(1, 6))
+        st, a = _Stats(g), 0
+        while a < n:
+            b = min(n, a + int(rng.integers(1, 40)))
+            st.add(x[a:b], a)
+            a = b
+        if st.open is not None:
+            st._close(st.open, n)
+        runs, i = [], 0
+        while i < n:
+            j = i
+            while j < n and np.isnan(x[j]):
+                j += 1
+            if j - i >= g:
+                runs.append((i, j))
+            i = max(j, i + 1)
+        assert st.runs == runs
+        assert st.n_nan == int(np.isnan(x).sum())

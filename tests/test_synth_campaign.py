@@ -124,6 +124,22 @@ def test_passages_csv_and_truth_passages(clean_campaign):
     assert truth["single_axle"]["labels"] == ["3'", "2'", "1", "2", "3"]
 
 
+def test_negative_direction_passage():
+    res = generate(SynthConfig.preset("sandy", n_passages=1, seed=4, consists=["DF4"], direction_mix=0.0))
+    p = res.passages[0]
+    assert p["direction"] == -1
+    t1, t7 = np.array(p["axle_times_s"]["1"]), np.array(p["axle_times_s"]["7"])
+    assert np.all(t1 < t7)     # coming from +x, the train meets sleeper 1 first
+    A = res.truth_arrays
+    d = A["sleeper_displacement"][:, :, 1]
+    for k, ta in ((0, t1), (6, t7)):
+        w = np.abs(A["time"] - ta[0]) < 0.1
+        t_peak = A["time"][w][np.argmax(d[w, k])]
+        # the bogie's next axle pulls the peak a little behind the first axle
+        assert -0.001 <= t_peak - ta[0] < 0.03
+        assert np.interp(ta, A["time"], d[:, k]).min() > 0.8 * d[:, k].max()
+
+
 def test_effects_in_truth_not_in_campaign(effect_campaign, clean_campaign):
     cfg, res, paths = effect_campaign
     folder = Path(paths["campaign"])
@@ -139,10 +155,11 @@ def test_effects_in_truth_not_in_campaign(effect_campaign, clean_campaign):
     # the voided sleeper carries less of an axle standing above it
     assert truth["single_axle"]["by_sleeper"]["3"]["share_pct"][2] < \
         ref["single_axle"]["by_sleeper"]["3"]["share_pct"][2] - 5
-    # lateral imbalance: the left halves carry 55 %
+    # lateral imbalance: 55 % on the left wheel; roll balance of the rigid sleepers,
+    # sum (R_L - R_R) y_ballast = (F_L - F_R) y_rail_seat, sets the left halves' share
     b = truth["single_axle"]["by_sleeper"]["1"]
-    assert sum(b["left_half_pct"]) / (sum(b["left_half_pct"]) + sum(b["right_half_pct"])) == pytest.approx(0.55,
-                                                                                                           abs=0.01)
+    left = sum(b["left_half_pct"]) / (sum(b["left_half_pct"]) + sum(b["right_half_pct"]))
+    assert left == pytest.approx(0.5 + 0.05 * 0.75 / 0.625, abs=0.005)
     manifest, sensors, logs = read_campaign(folder)
     s = sensors.set_index("channel")
     assert s.loc["CDC2", "gain"] == pytest.approx(1.1 * truth["sensors"]["true_gain"]["CDC2"], rel=1e-5)

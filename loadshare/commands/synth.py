@@ -77,7 +77,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-passages-csv", action="store_true", help="do not write passages.csv")
     parser.add_argument("--effect", action="append", default=[], metavar="NAME:key=value,...",
                         help="add an effect (repeatable); written only to the truth files")
-    parser.add_argument("--jobs", type=int, default=1, help="threads for the passages (default 1)")
+    parser.add_argument("--jobs", type=int, default=2, help="threads for the passages (default 2)")
     parser.add_argument("--force", action="store_true", help="replace an existing OUT_DIR")
 
 

@@ -49,8 +49,10 @@ class LoopSettings:
     effects: tuple | None = None
     #: the effect must remove this share of the misfit where it acts
     min_local_gain: float = 0.2
+    #: ... and explain at least this multiple of the noise floor (RMS) there
+    min_explained_noise: float = 1.0
     #: residual RMSE above this multiple of the noise floor is "structure"
-    structure_ratio: float = 1.25
+    structure_ratio: float = 2.0
 
 
 @dataclass
@@ -130,11 +132,14 @@ class LoopResult:
             "rmse_before_mm": self.rmse_before_mm,
             "rmse_after_mm": self.rmse_after_mm,
             "noise_floor_mm": self.noise_floor_m * MM,
-            "baseline": {"k_kN_per_mm": float(np.exp(b[0]) * 1e-6), "EI_factor": float(np.exp(b[1])),
-                         "EI_MN_m2": float(self.data.EI * np.exp(b[1]) * 1e-6),
+            "baseline": {"k_kN_per_mm": float(np.exp(b[0]) * 1e-6),
+                         "k_pad_kN_per_mm": float(np.exp(b[1]) * 1e-6),
+                         "k_ballast_kN_per_mm": float(1e-6 / (np.exp(-b[0]) - np.exp(-b[1])))
+                         if b[1] > b[0] else None,
+                         "EI_MN_m2": float(self.data.EI * 1e-6),
                          "c_kN_s_per_m": float(b[2] * 1e-3)},
             "final_baseline": {"k_kN_per_mm": float(np.exp(self.final.theta[0]) * 1e-6),
-                               "EI_factor": float(np.exp(self.final.theta[1])),
+                               "k_pad_kN_per_mm": float(np.exp(self.final.theta[1]) * 1e-6),
                                "c_kN_s_per_m": float(self.final.theta[2] * 1e-3)},
             "per_sleeper_rmse_before_mm": self.diagnostics_before["per_sleeper_rmse_mm"],
             "per_sleeper_rmse_after_mm": self.diagnostics_after["per_sleeper_rmse_mm"],
@@ -241,9 +246,9 @@ def _screen(model, effects, theta, cand, passages, cache=None):
 
 
 def _local_gain(model, effects, cur, cand, fj, P):
-    """Share of the current misfit the candidate removes where it acts: the
-    samples on which it moves the model by more than 5 % of its largest
-    change."""
+    """Where the candidate acts (the samples on which it moves the model by
+    more than 5 % of its largest change): the share of the current misfit it
+    removes there, and the RMS of the misfit it explains [m]."""
     effs = effects + [cand]
     sl = model.layout(effs)[-1]
     th0 = fj.theta.copy()
@@ -252,15 +257,19 @@ def _local_gain(model, effects, cur, cand, fj, P):
     Y0 = model.predict(th0, effs, P)
     dmax = max(float(np.max(np.abs(a - b))) for a, b in zip(Y1, Y0))
     if dmax <= 0:
-        return 0.0
+        return 0.0, 0.0
     Rc, _ = model.residuals(cur.theta, effects, P)
     Rn, _ = model.residuals(fj.theta, effs, P)
     old = new = 0.0
+    n = 0
     for a, b, rc, rn in zip(Y1, Y0, Rc, Rn):
         m = (np.abs(a - b) > 0.05 * dmax) & np.isfinite(rc)
         old += float(np.sum(rc[m] ** 2))
         new += float(np.sum(rn[m] ** 2))
-    return 1.0 - new / old if old > 0 else 0.0
+        n += int(m.sum())
+    if old <= 0 or n == 0:
+        return 0.0, 0.0
+    return 1.0 - new / old, float(np.sqrt(max(old - new, 0.0) / n))
 
 
 def _intervals(effect, fit, sl, tau, model):
@@ -342,10 +351,10 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
         joint.sort(key=lambda t: t[0])
         accepted = False
         for dB, cand, fj, tau in joint:
-            lg = _local_gain(model, effects, cur, cand, fj, P)
-            if lg < st.min_local_gain:
+            lg, expl = _local_gain(model, effects, cur, cand, fj, P)
+            if lg < st.min_local_gain or expl < st.min_explained_noise * noise:
                 rejected.append({"effect": cand.name, "where": dict(cand.where), "delta_bic": dB,
-                                 "local_gain": lg, "reason": "too small where it acts"})
+                                 "local_gain": lg, "explained_mm": expl * MM, "reason": "too small where it acts"})
                 continue
             if dB >= -st.bic_threshold:
                 rejected.append({"effect": cand.name, "where": dict(cand.where), "delta_bic": dB,
@@ -372,6 +381,7 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
             effects = effs
             cur = fj
             model._fitted_k0 = float(np.exp(fj.theta[0]))
+            model._fitted_kpad = float(np.exp(fj.theta[1]))
             accepted = True
             break
         if not accepted:

@@ -3,8 +3,10 @@
 The baseline is the linear, uniformly supported discrete beam of
 :mod:`loadshare.loop.track` driven by every axle of every passage
 (quasi-static superposition), with three parameters: the support stiffness
-``k0`` [N/m per sleeper], the track bending stiffness ``EI`` as a factor
-of the rails' nominal value, and the uniform viscous damping of the
+``k0`` [N/m per sleeper, rail pad and ballast in series], the rail pad
+stiffness ``k_pad`` [N/m per sleeper] that sets how much of the rail's
+deflection the sleeper shares (``s = w - R / k_pad``; the rails' ``EI`` is
+the nominal one of the rail section), and the uniform viscous damping of the
 supports ``c0`` [N s/m per sleeper] (every ballast bed damps; to first
 order it delays the quasi-static response by about ``c0 / k0``, which a
 purely elastic baseline would leave in every residual).  Parameters are fitted by non-linear least
@@ -23,8 +25,8 @@ from scipy import optimize
 
 from .model import Fit, LoopModel
 
-BASE_LOWER = np.array([np.log(5e6), np.log(0.2), -1e6])
-BASE_UPPER = np.array([np.log(3e9), np.log(5.0), 2e7])
+BASE_LOWER = np.array([np.log(5e6), np.log(3e7), -1e6])
+BASE_UPPER = np.array([np.log(3e9), np.log(3e11), 2e7])
 BASE_SCALE = np.array([1.0, 1.0, 1e5])
 
 
@@ -88,7 +90,7 @@ def fit_theta(model: LoopModel, effects, theta0, free, passages=None, max_nfev=5
 
 
 def fit_baseline(model: LoopModel, passages=None) -> Fit:
-    """The linear, uniform-support baseline: ``k0``, then ``(k0, EI, c0)``.
+    """The linear, uniform-support baseline: ``k0``, then ``(k0, k_pad, c0)``.
 
     ``k0`` is found first on a coarse logarithmic scan (the residual is far
     from quadratic when the stiffness is off by a factor of ten), then both
@@ -97,13 +99,23 @@ def fit_baseline(model: LoopModel, passages=None) -> Fit:
     passages = model.data.passages if passages is None else passages
     best = None
     for k in np.exp(np.linspace(np.log(1e7), np.log(1e9), 9)):
-        th = np.array([np.log(k), 0.0, 0.0])
+        th = np.array([np.log(k), np.log(1e11), 0.0])
         R, _ = model.residuals(th, [], passages)
         v = stack(R)
         rss = _dot(v, v)
         if best is None or rss < best[0]:
             best = (rss, th)
     fit = fit_theta(model, [], best[1], [0], passages, max_nfev=30)
-    fit = fit_theta(model, [], fit.theta, [0, 1, 2], passages, max_nfev=60, want_cov=True)
+    fit = fit_theta(model, [], fit.theta, [0, 2], passages, max_nfev=30)
+    # the pad shares the deflection with the ballast: start it from the stiff end
+    best = None
+    for kp in (3e9, 1e9, 4e8):
+        th = fit.theta.copy()
+        th[1] = np.log(kp)
+        f = fit_theta(model, [], th, [0, 1, 2], passages, max_nfev=60, want_cov=True)
+        if best is None or f.rss < best.rss:
+            best = f
+    fit = best
     model._fitted_k0 = float(np.exp(fit.theta[0]))
+    model._fitted_kpad = float(np.exp(fit.theta[1]))
     return fit

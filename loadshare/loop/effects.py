@@ -19,8 +19,9 @@ voided_sleeper(sleeper)      R = k max(w - g, 0): the sleeper hangs in a gap
 support_stiffness(sleeper)   k_s = f k0 at one sleeper (``f`` stiffness ratio).
 support_stiffness({})        k(x) = k0 exp(gamma (x - x_c)): stiffness that
                              changes along the track (``gamma`` [1/m]).
-nonlinear_support(sleeper)   R = k (w + h w^2) for w > 0: hardening (h > 0)
-                             or softening (h < 0) ballast, ``h`` [1/m].
+nonlinear_support(sleeper|{}) R = k w (1 + (w / w_ref)^2) for w > 0: the
+                             stiffening ballast, at one sleeper or over the
+                             instrumented zone (two sleepers beyond each end).
 support_damping(sleeper)     R = k w + (c0 + c) dw/dt at one sleeper, ``c``
                              [N s/m] the damping beyond the track's uniform
                              ``c0`` (a baseline parameter); quasi-static, to
@@ -106,25 +107,32 @@ class VoidedSleeper(_SleeperEffect):
         return {"gap_mm": float(p[0] * 1e3)}
 
 
-class NonlinearSupport(_SleeperEffect):
-    """``R = k (w + h w^2)`` for ``w > 0`` (``h`` [1/m]; hardening when positive)."""
+class NonlinearSupport(Effect):
+    """Stiffening support ``R = k w (1 + (w / w_ref)^2)`` for ``w > 0``, at one
+    sleeper or (``where {}``) over the instrumented zone and two sleepers
+    beyond each end; parameter ``u = 1 / w_ref^2`` [1/m^2] (0: linear)."""
 
     name = "nonlinear_support"
     stage = "support"
-    param_names = ("h_per_m",)
-    starts = ((300.0,), (-200.0,))
-    lower = (-450.0,)
-    upper = (5000.0,)
-    scale = (1e3,)
+    param_names = ("inv_wref2_per_m2",)
+    starts = ((1e6,), (1e7,))
+    lower = (0.0,)
+    upper = (1e9,)
+    scale = (1e6,)
     null = (0.0,)
 
+    def __init__(self, sleeper=None):
+        super().__init__({} if sleeper is None else {"sleeper": str(sleeper)})
+        self.sleeper = None if sleeper is None else str(sleeper)
+
     def deficit(self, p, w, k):
-        h = p[0]
+        u = p[0]
         wp = np.maximum(w, 0.0)
-        return -k * h * wp * wp, -2.0 * k * h * wp
+        return -k * u * wp**3, -3.0 * k * u * wp**2
 
     def report(self, p, model):
-        return {"hardening_per_mm": float(p[0] * 1e-3)}
+        u = float(p[0])
+        return {"w_ref_mm": float(1e3 / np.sqrt(u)) if u > 0 else float("inf"), "n": 2.0}
 
 
 class SleeperStiffness(_SleeperEffect):
@@ -146,7 +154,11 @@ class SleeperStiffness(_SleeperEffect):
 
     def report(self, p, model):
         f = float(np.exp(p[0]))
-        return {"stiffness_ratio": f, "k_kN_per_mm": f * model.k0() * 1e-6}
+        k = f * model.k0()
+        kp = model.k_pad_fitted()
+        kb0 = 1.0 / (1.0 / model.k0() - 1.0 / kp) if kp > model.k0() else float("nan")
+        kb = 1.0 / (1.0 / k - 1.0 / kp) if kp > k else float("inf")
+        return {"stiffness_ratio": f, "ballast_stiffness_ratio": float(kb / kb0), "k_kN_per_mm": k * 1e-6}
 
 
 class StiffnessGradient(Effect):
@@ -245,7 +257,11 @@ class TransducerDrift(_ChannelEffect):
 
 class TimeOffset(Effect):
     """Clock offset of one log file or of one DAQ stream (all its files):
-    ``y(t) = w(t - delta)`` for its channels (``delta`` [s])."""
+    ``y(t) = w(t - delta)`` for its channels (``delta`` [s]).
+
+    Every passage's timing is itself estimated, so only relative offsets
+    exist: a stream's offset is against the stream with most channels, a
+    file's against the other files of its passage."""
 
     name = "time_offset"
     stage = "channel"
@@ -311,14 +327,18 @@ def candidate_library(model, names=None) -> list[Effect]:
     out: list[Effect] = []
     for s in d.sleeper_labels:
         out += [VoidedSleeper(s), SleeperStiffness(s), NonlinearSupport(s), SupportDamping(s)]
-    out += [StiffnessGradient(), LateralImbalance()]
+    out += [StiffnessGradient(), NonlinearSupport(None), LateralImbalance()]
     for c in d.channel_names:
         out += [ChannelGain(c), TransducerDrift(c)]
     # clock offsets are relative: a stream (DAQ module) against the others,
     # or one log file against the rest of its stream
-    streams = sorted({c.stream for c in d.channels})
+    # (the stream with most channels is the reference clock)
+    count = {}
+    for c in d.channels:
+        count[c.stream] = count.get(c.stream, 0) + 1
+    streams = sorted(count, key=lambda s: (-count[s], s))
     if len(streams) > 1:
-        out += [TimeOffset(stream=s) for s in streams]
+        out += [TimeOffset(stream=s) for s in streams[1:]]
     files = sorted({f for p in d.passages for f in p.files if f})
     if len(files) > len(streams):
         out += [TimeOffset(file=f) for f in files]

@@ -1,6 +1,6 @@
 """The loop's forward model: baseline track plus any set of effects.
 
-Stages, for parameters ``theta = (log k0, log EI/EI_rail, c0, effect params...)``:
+Stages, for parameters ``theta = (log k0, log k_pad, c0, effect params...)``:
 
 1. support stiffnesses ``k = k0 exp(sum of the stiffness effects' log factors)``
    on the model sleeper grid (the instrumented sleepers plus
@@ -13,7 +13,9 @@ Stages, for parameters ``theta = (log k0, log EI/EI_rail, c0, effect params...)`
 4. viscous support forces, first order in the damping: ``w -= F C dw/dt``
    with ``C = c0 I`` (every sleeper's ballast damps, ``c0`` [N s/m], part of
    the baseline) plus the damping effects at single sleepers;
-5. what the transducers report: ``y_c = g_c w_s(c)(t - delta_c) + a_c(t) + o_c``
+5. the sleeper sits below the rail pad (stiffness ``k_pad`` per sleeper, both
+   rail seats): ``s = w - R / k_pad`` with ``R = k w - D`` the support force;
+6. what the transducers report: ``y_c = g_c w_s(c)(t - delta_c) + a_c(t) + o_c``
    with gains/roll factors ``g_c``, additive drifts ``a_c``, clock offsets
    ``delta_c`` and one zero level ``o_c`` per channel for the whole
    campaign, profiled out in closed form (the mean residual).
@@ -71,8 +73,9 @@ class LoopModel:
         self._A = {}
         ts = [p.t for p in data.passages]
         self.t_mid = float(0.5 * (min(t[0] for t in ts) + max(t[-1] for t in ts))) if ts else 0.0
-        self.theta_base0 = np.array([np.log(8e7), 0.0, 0.0])
+        self.theta_base0 = np.array([np.log(6e7), np.log(6e8), 0.0])
         self._fitted_k0 = np.exp(self.theta_base0[0])
+        self._fitted_kpad = np.exp(self.theta_base0[1])
 
     # ------------------------------------------------------------- helpers
     def _roll(self, c):
@@ -99,11 +102,19 @@ class LoopModel:
     def k0(self) -> float:
         return float(self._fitted_k0)
 
+    def k_pad_fitted(self) -> float:
+        return float(self._fitted_kpad)
+
     def load_matrix(self, passage):
-        key = id(passage)
-        A = self._A.get(key)
-        if A is None:
-            A = self._A[key] = self.beam.load_matrix(passage.x_axle, passage.load_N)
+        # keyed by identity; the passage is kept with its matrix so that a
+        # recycled id() of a dead passage object can never match
+        hit = self._A.get(id(passage))
+        if hit is not None and hit[0] is passage:
+            return hit[1]
+        A = self.beam.load_matrix(passage.x_axle, passage.load_N)
+        if len(self._A) > 4 * max(len(self.data.passages), 8):
+            self._A = {k: v for k, v in self._A.items() if any(v[0] is p for p in self.data.passages)}
+        self._A[id(passage)] = (passage, A)
         return A
 
     @staticmethod
@@ -124,53 +135,70 @@ class LoopModel:
         return np.exp(logk)
 
     def flexibility(self, theta, k):
-        return np.linalg.inv(self.S0 * np.exp(theta[1]) + np.diag(k))
+        return np.linalg.inv(self.S0 + np.diag(k))
 
-    def sleeper_response(self, theta, effects, passages, all_sleepers=False):
-        """Displacements ``w`` (n_t, n_inst) of the instrumented sleepers per passage
-        (or of every model sleeper with ``all_sleepers``) and the stiffness ``k``."""
+    def k_pad(self, theta) -> float:
+        """Rail-pad stiffness per sleeper (both rail seats) [N/m]."""
+        return float(np.exp(theta[1]))
+
+    def support_sleepers(self, effect) -> list:
+        """Model-grid indices at which a support-law effect acts."""
+        if getattr(effect, "sleeper", None) is not None:
+            return [int(self.inst_model_idx[self.sleeper_index(effect.sleeper)])]
+        lo, hi = self.inst_model_idx.min() - 2, self.inst_model_idx.max() + 2
+        return list(range(max(lo, 0), min(hi, self.n_model_sleepers - 1) + 1))
+
+    def sleeper_response(self, theta, effects, passages, all_sleepers=False, rail=False):
+        """Sleeper displacements (n_t, n_inst) per passage (every model sleeper
+        with ``all_sleepers``; the rail above them with ``rail``), and ``k``.
+
+        The support spring ``k`` is the rail pad and the ballast in series;
+        the sleeper sits below the pad: ``s = w - R / k_pad``."""
         k = self.stiffness(theta, effects)
         F = self.flexibility(theta, k)
+        kp = self.k_pad(theta)
         cols = np.arange(self.n_model_sleepers) if all_sleepers else self.inst_model_idx
         sl = self.layout(effects)
         support = [(e, theta[s]) for e, s in zip(effects, sl) if e.stage == "support"]
         damping = [(e, theta[s]) for e, s in zip(effects, sl) if e.stage == "damping"]
-        V = sorted({self.inst_model_idx[self.sleeper_index(e.sleeper)] for e, _ in support})
+        V = sorted({v for e, _ in support for v in self.support_sleepers(e)})
         c0 = float(theta[2])
-        glob_damp = c0 != 0.0 or any(e.sleeper is None for e, _ in damping)
+        glob_damp = c0 != 0.0
         need = np.unique(np.concatenate([cols, V, np.arange(self.n_model_sleepers) if glob_damp else []]).astype(int))
         G = self.beam.T_grid @ F[:, need]
         pos = {int(j): i for i, j in enumerate(need)}
         out = []
         for p in passages:
             W = np.asarray(self.load_matrix(p) @ G)
+            D = np.zeros_like(W)
             if V:
-                W = self._support_laws(W, F, k, V, support, pos, need)
-            if (damping or c0 != 0.0) and W.shape[0] > 1:
+                W, Dv = self._support_laws(W, F, k, V, support, pos, need)
+                D[:, [pos[v] for v in V]] = Dv
+            if (damping or glob_damp) and W.shape[0] > 1:
                 dW = np.gradient(W, p.t, axis=0)
                 corr = np.zeros_like(W)
-                if c0 != 0.0:
+                if glob_damp:
                     src = np.array([pos[j] for j in range(self.n_model_sleepers)])
                     corr -= c0 * dW[:, src] @ F[np.ix_(np.arange(self.n_model_sleepers), need)]
                 for e, q in damping:
-                    if e.sleeper is None:
-                        src = np.array([pos[j] for j in range(self.n_model_sleepers)])
-                        corr -= q[0] * dW[:, src] @ F[np.ix_(np.arange(self.n_model_sleepers), need)]
-                    else:
-                        v = self.inst_model_idx[self.sleeper_index(e.sleeper)]
-                        corr -= q[0] * dW[:, [pos[v]]] * F[v, need][None, :]
+                    v = self.inst_model_idx[self.sleeper_index(e.sleeper)]
+                    corr -= q[0] * dW[:, [pos[v]]] * F[v, need][None, :]
                 W = W + corr
+            if not rail:
+                W = W - (k[need][None, :] * W - D) / kp
             out.append(W[:, [pos[int(j)] for j in cols]])
         return out, k
 
     def _support_laws(self, W, F, k, V, support, pos, need):
+        """Solve Eq. 3 of :mod:`track` at the sleepers ``V``; returns the rail
+        displacements and the deficits ``D_V``."""
         iv = [pos[v] for v in V]
         wl = W[:, iv]
         Fvv = F[np.ix_(V, V)]
         laws = {}
         for e, q in support:
-            v = self.inst_model_idx[self.sleeper_index(e.sleeper)]
-            laws.setdefault(V.index(v), []).append((e, q))
+            for v in self.support_sleepers(e):
+                laws.setdefault(V.index(v), []).append((e, q))
 
         def deficit(w):
             D = np.zeros_like(w)
@@ -187,16 +215,17 @@ class LoopModel:
         for _ in range(40):
             D, dD = deficit(w)
             h = w - wl - D @ Fvv.T
-            if np.max(np.abs(h)) < 1e-12:
+            if np.max(np.abs(h)) < 1e-13:
                 break
             J = eye[None, :, :] - Fvv[None, :, :] * dD[:, None, :]
             w = w - np.linalg.solve(J, h[:, :, None])[:, :, 0]
         D, _ = deficit(w)
-        return W + D @ F[np.ix_(need, V)].T
+        return W + D @ F[np.ix_(need, V)].T, D
 
     def reactions(self, theta, effects, x_load_m, load_N):
-        """Static support reactions [N] of every model sleeper under loads at
-        ``x_load_m`` (with every accepted support law; no damping)."""
+        """Static sleeper displacements [m] and support reactions [N] of every
+        model sleeper under loads at ``x_load_m`` (every accepted support law;
+        no damping)."""
         from .data import PassageData
 
         x = np.atleast_1d(np.asarray(x_load_m, float))[None, :]
@@ -206,16 +235,12 @@ class LoopModel:
         stat = [e for e in effects if e.stage != "damping"]
         th = np.concatenate([theta[:2], [0.0]] + [theta[s] for e, s in zip(effects, self.layout(effects))
                                                    if e.stage != "damping"])
-        W, k = self.sleeper_response(th, stat, [p], all_sleepers=True)
-        w = W[0][0]
-        R = k * w
-        for e, sl in zip(stat, self.layout(stat)):
-            if e.stage == "support":
-                v = self.inst_model_idx[self.sleeper_index(e.sleeper)]
-                d, _ = e.deficit(th[sl], np.array([w[v]]), k[v])
-                R[v] -= d[0]
+        Wr, k = self.sleeper_response(th, stat, [p], all_sleepers=True, rail=True)
+        Ws, _ = self.sleeper_response(th, stat, [p], all_sleepers=True)
         self._A.pop(id(p), None)
-        return w, R
+        w, s = Wr[0][0], Ws[0][0]
+        R = (w - s) * self.k_pad(th)
+        return s, R
 
     def predict(self, theta, effects, passages, sleeper_cache=None):
         """Modelled transducer signals (n_t, n_channels) per passage, zero level excluded."""
@@ -251,19 +276,41 @@ class LoopModel:
             out.append(Y)
         return out
 
-    def residuals(self, theta, effects, passages, offsets=None, sleeper_cache=None):
+    def residuals(self, theta, effects, passages, offsets=None, sleeper_cache=None, timing=True):
         """Measured minus modelled per passage, with the per-channel zero levels
-        ``offsets`` [m] (profiled from these passages when ``None``).
+        ``offsets`` [m] (profiled from these passages when ``None``) and, with
+        ``timing``, one timing correction per passage.
+
+        The axle times of a passage are estimates (from the logs, or a crew
+        clock), so each passage carries a nuisance time shift ``tau_p``:
+        ``y(t) ~ m(t - tau_p)``, profiled by one linearised step,
+        ``tau_p = -<r, m'> / <m', m'>``, ``r <- r + tau_p m'``.  A clock offset
+        is therefore only ever seen *relative* to the other channels.
 
         Returns (list of residual arrays, offsets)."""
         Y = self.predict(theta, effects, passages, sleeper_cache)
         R = [p.y - m for p, m in zip(passages, Y)]
         if offsets is None:
-            s = np.zeros(self.n_channels)
-            c = np.zeros(self.n_channels)
-            for r in R:
+            offsets = self._offsets(R)
+        R = [r - offsets[None, :] for r in R]
+        if timing:
+            for i, (p, m, r) in enumerate(zip(passages, Y, R)):
+                if m.shape[0] < 3:
+                    continue
+                dm = np.gradient(m, p.t, axis=0)
                 ok = np.isfinite(r)
-                s += np.where(ok, r, 0).sum(0)
-                c += ok.sum(0)
-            offsets = s / np.maximum(c, 1)
-        return [r - offsets[None, :] for r in R], offsets
+                a = dm[ok]
+                den = float(np.einsum("i,i->", a, a))
+                if den > 0:
+                    tau = -float(np.einsum("i,i->", r[ok], a)) / den
+                    R[i] = r + tau * dm
+        return R, offsets
+
+    def _offsets(self, R):
+        s = np.zeros(self.n_channels)
+        c = np.zeros(self.n_channels)
+        for r in R:
+            ok = np.isfinite(r)
+            s += np.where(ok, r, 0).sum(0)
+            c += ok.sum(0)
+        return s / np.maximum(c, 1)

@@ -26,12 +26,17 @@ MM = 1e3
 C70E_WHEELBASE_M = 1.83
 
 
-def unexplained_structure(data, diag, noise_m, ratio=1.25) -> list:
-    """Located residual structure that no accepted effect explains."""
+def unexplained_structure(data, diag, noise_m, ratio=2.0, peer_ratio=2.0) -> list:
+    """Located residual structure that no accepted effect explains.
+
+    A place is reported when its residual RMSE exceeds ``1.5`` times the
+    noise floor and ``peer_ratio`` times the median of its peers (the other
+    channels, axles or passages); the record as a whole when its RMSE exceeds
+    ``ratio`` times the noise floor."""
     nf = noise_m * MM
     if not np.isfinite(nf) or nf <= 0:
         return []
-    lim = ratio * nf
+    lim = 1.5 * nf
     out = []
     per_ch = diag["per_channel_rmse_mm"]
     per_ax = diag["per_axle_rmse_mm"]
@@ -39,7 +44,7 @@ def unexplained_structure(data, diag, noise_m, ratio=1.25) -> list:
     if vals.size >= 4:
         med = float(np.median(vals))
         for key, v in per_ax.items():
-            if v > lim and v > 2.0 * med:
+            if v > lim and v > max(peer_ratio, 2.5) * med:
                 veh, ax = key.split(":")
                 names = data.passages[0].vehicle_names if data.passages else []
                 vname = names[int(veh)] if int(veh) < len(names) else veh
@@ -50,11 +55,11 @@ def unexplained_structure(data, diag, noise_m, ratio=1.25) -> list:
     flagged_axles = bool(out)
     # channels: group by sleeper when all its channels stand out
     sleepers = {}
+    med_ch = float(np.nanmedian(list(per_ch.values()))) if per_ch else np.nan
     for c in data.channels:
         v = per_ch.get(c.name, np.nan)
-        if np.isfinite(v) and v > lim:
+        if np.isfinite(v) and v > lim and v > peer_ratio * med_ch:
             sleepers.setdefault(c.sleeper, []).append((c.name, v))
-    med_ch = float(np.nanmedian(list(per_ch.values()))) if per_ch else np.nan
     for lab, lst in sleepers.items():
         n_all = sum(1 for c in data.channels if c.sleeper == lab)
         if flagged_axles and max(v for _, v in lst) < 1.5 * med_ch:
@@ -72,49 +77,60 @@ def unexplained_structure(data, diag, noise_m, ratio=1.25) -> list:
     if pv.size >= 3:
         med = float(np.median(pv))
         for name, v in per_p.items():
-            if v > lim and v > 2.0 * med:
+            if v > lim and v > peer_ratio * med:
                 out.append({"where": {"passage": name},
                             "what": f"passage {name} leaves {v:.4f} mm RMS, {v / med:.1f} times the median passage"})
-    if not out and diag["rmse_mm"] > lim:
+    if not out and diag["rmse_mm"] > ratio * nf:
         out.append({"where": {}, "what": (f"residual of {diag['rmse_mm']:.4f} mm RMS is {diag['rmse_mm'] / nf:.2f} x "
                                           f"the noise floor over the whole record")})
     return out
 
 
-def _label_at(x, spacing):
-    k = int(round(-x / spacing)) + 1
-    return str(k) if x <= 1e-9 else f"{int(round(x / spacing)) + 1}'"
-
-
-def _ratios(model, theta, effects, x_loads, q):
-    w, R = model.reactions(theta, effects, x_loads, q)
-    return w, R
+def _eq2(v):
+    v = np.asarray(v, float)
+    return list(100.0 * v / v.sum())
 
 
 def corrected_sharing(model, base_fit, final_fit, effects, axle_load_N=225.6e3) -> dict:
-    """Sharing ratios [%] of the baseline and of the fitted model (support reactions)."""
+    """Sharing ratios [%] from the support reactions of the baseline and of the
+    fitted model, beside the displacement-based ones of the fitted model.
+
+    Single axle above each instrumented sleeper ``k``: the five sleepers
+    ``3', 2', k, 2, 3`` around it (``2`` the next label, at ``x - s``),
+    normalised over the five (Eq. 2).  Dual axle (C70E bogie, 1.83 m): step 1
+    wheel A 30 mm ahead of Sleeper 1 (``x = +0.03``), step 2 wheel A above it;
+    sleepers ``1..6`` of step 1 and ``5', 6'`` = sleepers ``5, 6`` of step 2,
+    normalised to 200 % as the paper does.
+    """
     d = model.data
     s = d.spacing_m
     x1 = float(d.sleeper_x_m[d.sleeper_labels.index("1")]) if "1" in d.sleeper_labels else float(d.sleeper_x_m.max())
-    out = {}
-    for name, xl, offs in (("single_axle", [x1], np.arange(-2, 3)),
-                           ("dual_axle", [x1, x1 - C70E_WHEELBASE_M], np.arange(-2, 6))):
-        xs = x1 - s * offs[::-1][::-1]
-        xs = np.sort(x1 - s * offs)[::-1]
-        idx = [int(np.argmin(np.abs(model.x_model - x))) for x in xs]
-        labels = [_label_at(x - x1, s) for x in xs]
+
+    def at(x):
+        return int(np.argmin(np.abs(model.x_model - x)))
+
+    def both(xl):
         q = np.full(len(xl), axle_load_N)
-        w0, R0 = _ratios(model, base_fit.theta, [], xl, q)
-        w1, R1 = _ratios(model, final_fit.theta, effects, xl, q)
-        out[name] = {
-            "sleepers": labels,
-            "baseline_percent": list(100 * R0[idx] / R0[idx].sum()),
-            "corrected_percent": list(100 * R1[idx] / R1[idx].sum()),
-            "displacement_based_percent": list(100 * w1[idx] / w1[idx].sum()),
-            "reaction_kN": list(R1[idx] * 1e-3),
-            "axle_positions_m": list(map(float, xl)),
-        }
-    return out
+        w0, R0 = model.reactions(base_fit.theta, [], xl, q)
+        w1, R1 = model.reactions(final_fit.theta, effects, xl, q)
+        return R0, R1, w1
+
+    by = {}
+    for lab, xk in zip(d.sleeper_labels, d.sleeper_x_m):
+        idx = [at(xk + m * s) for m in (2, 1, 0, -1, -2)]
+        R0, R1, w1 = both([float(xk)])
+        by[lab] = {"baseline_pct": _eq2(R0[idx]), "corrected_pct": _eq2(R1[idx]),
+                   "displacement_pct": _eq2(w1[idx]), "reaction_kN": list(R1[idx] * 1e-3)}
+    single = {"labels": ["3'", "2'", "1", "2", "3"], "axle_load_kN": axle_load_N * 1e-3, "by_sleeper": by}
+    steps = []
+    for xa in (x1 + 0.030, x1):
+        steps.append(both([xa, xa - C70E_WHEELBASE_M]))
+    six = [at(x1 - (k - 1) * s) for k in range(1, 7)]
+    dual = {"labels": ["6'", "5'", "1", "2", "3", "4", "5", "6"]}
+    for name, i in (("baseline_pct", 0), ("corrected_pct", 1), ("displacement_pct", 2)):
+        v = np.r_[steps[1][i][six[5]], steps[1][i][six[4]], steps[0][i][six]]
+        dual[name] = list(200.0 * v / v.sum())
+    return {"single_axle": single, "dual_axle": dual}
 
 
 # --------------------------------------------------------------------------- figures
@@ -126,6 +142,16 @@ def _png(fig) -> str:
 
     plt.close(fig)
     return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _sharing_key(result):
+    """The sleeper whose single-axle ratios to show: the first accepted
+    sleeper effect's, else Sleeper 1."""
+    for st in result.steps:
+        lab = st.effect.where.get("sleeper")
+        if lab in result.data.sleeper_labels:
+            return lab
+    return "1" if "1" in result.data.sleeper_labels else result.data.sleeper_labels[0]
 
 
 def figures(result) -> dict:
@@ -196,12 +222,15 @@ def figures(result) -> dict:
     out["spectrum"] = _png(fig)
     # sharing
     sh = result.sharing["single_axle"]
+    key = _sharing_key(result)
+    b = sh["by_sleeper"][key]
     fig, ax = plt.subplots(figsize=(6, 3))
-    xx = np.arange(len(sh["sleepers"]))
-    ax.bar(xx - 0.27, sh["baseline_percent"], 0.27, label="baseline")
-    ax.bar(xx, sh["corrected_percent"], 0.27, label="corrected (reactions)")
-    ax.bar(xx + 0.27, sh["displacement_based_percent"], 0.27, label="from displacements")
-    ax.set_xticks(xx, sh["sleepers"])
+    xx = np.arange(5)
+    ax.bar(xx - 0.27, b["baseline_pct"], 0.27, label="baseline")
+    ax.bar(xx, b["corrected_pct"], 0.27, label="corrected (reactions)")
+    ax.bar(xx + 0.27, b["displacement_pct"], 0.27, label="from displacements")
+    ax.set_xticks(xx, [lab.replace("1", key) if lab in ("1",) else lab for lab in sh["labels"]])
+    ax.set_title(f"single axle above sleeper {key}", fontsize=9)
     ax.set_ylabel("sharing ratio [%]")
     ax.legend(fontsize=7)
     out["sharing"] = _png(fig)
@@ -213,7 +242,7 @@ def html_section(result) -> str:
     j = result.to_json()
     e = html.escape
     rows = [f"<tr><td>baseline</td><td>{{}}</td><td>k = {j['baseline']['k_kN_per_mm']:.2f} kN/mm, "
-            f"EI factor {j['baseline']['EI_factor']:.3f}</td><td></td><td>{j['rmse_before_mm']:.4f}</td><td></td><td></td></tr>"]
+            f"pad {j['baseline']['k_pad_kN_per_mm']:.1f} kN/mm, c = {j['baseline']['c_kN_s_per_m']:.1f} kN s/m</td><td></td><td>{j['rmse_before_mm']:.4f}</td><td></td><td></td></tr>"]
     for a in j["accepted"]:
         pv = ", ".join(f"{k} = {v:.4g} [{a['interval_95'].get(k, [np.nan, np.nan])[0]:.4g}, "
                        f"{a['interval_95'].get(k, [np.nan, np.nan])[1]:.4g}]" for k, v in a["params"].items())
@@ -230,9 +259,11 @@ def html_section(result) -> str:
             "sharing": "Single-axle sharing ratios: baseline, corrected (support reactions), from displacements"}
     fig_html = "".join(f'<figure><img alt="{e(k)}" src="data:image/png;base64,{v}"/><figcaption>{e(caps[k])}'
                        f"</figcaption></figure>" for k, v in figs.items())
-    sh = j["sharing"]["single_axle"]
+    key = _sharing_key(result)
+    sh = j["sharing"]["single_axle"]["by_sleeper"][key]
     share_rows = "".join(f"<tr><td>{e(l)}</td><td>{b:.2f}</td><td>{c:.2f}</td><td>{dd:.2f}</td></tr>" for l, b, c, dd in
-                         zip(sh["sleepers"], sh["baseline_percent"], sh["corrected_percent"], sh["displacement_based_percent"]))
+                         zip(j["sharing"]["single_axle"]["labels"], sh["baseline_pct"], sh["corrected_pct"],
+                             sh["displacement_pct"]))
     d0, d1 = result.diagnostics_before, result.diagnostics_after
     diag_rows = ""
     for key, name in (("rmse_mm", "RMSE [mm]"), ("lr_asymmetry", "L/R gain asymmetry"),
@@ -250,7 +281,7 @@ def html_section(result) -> str:
 <p>Noise floor {j['noise_floor_mm']:.4f} mm (quiet parts of the logs); {j['n_passages']} passages at {j['rate_hz']:.0f} Hz.</p>
 <h3>Unexplained structure</h3><ul>{un}</ul>
 <h3>Diagnostics before and after</h3><table><tr><th></th><th>before</th><th>after</th></tr>{diag_rows}</table>
-<h3>Corrected sharing ratios (single axle above Sleeper 1) [%]</h3>
+<h3>Corrected sharing ratios (single axle above Sleeper {e(key)}; labels relative to it) [%]</h3>
 <table><tr><th>sleeper</th><th>baseline</th><th>corrected</th><th>from displacements</th></tr>{share_rows}</table>
 {fig_html}
 </section>"""

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from . import kernels
 
 #: largest allowed deviation of one time step from the nominal step, as a fraction of it
 JITTER = 0.01
@@ -60,9 +61,15 @@ class LogPart:
     def path(self) -> Path:
         return self.log.path
 
-    def blocks(self, channels=None, *, on_bytes=None):
-        """Iterate :class:`Block` of raw values of ``channels`` (default: all)."""
-        return self.log.plugin.iter_blocks(self, list(self.channels if channels is None else channels), on_bytes)
+    def blocks(self, channels=None, *, on_bytes=None, scale=None):
+        """Iterate :class:`Block` of values of ``channels`` (default: all).
+
+        Values are raw float64; with ``scale = {channel: (a, b)}`` they are
+        ``a * raw + b`` as float32 instead, computed in the same pass that
+        converts the parsed data (calibration without an extra copy).
+        """
+        chans = list(self.channels if channels is None else channels)
+        return self.log.plugin.iter_blocks(self, chans, on_bytes, scale)
 
 
 @dataclass
@@ -88,6 +95,28 @@ class LogFile:
         return self.sha256
 
 
+def scaled(chunks, size, a, b):
+    """``a * x + b`` as float32 over consecutive float64 ``chunks`` (NumPy
+    arrays, or pyarrow arrays whose missing cells become NaN) of ``size``
+    values in all."""
+    out = np.empty(size, dtype=np.float32)
+    i = 0
+    for x in chunks:
+        j = i + len(x)
+        if isinstance(x, np.ndarray):
+            kernels.scale_masked(x, _NO_BITMAP, 0, False, a, b, out[i:j])
+        else:
+            bufs = x.buffers()
+            values = np.frombuffer(bufs[1], dtype=np.float64)[x.offset: x.offset + len(x)]
+            bitmap = _NO_BITMAP if bufs[0] is None else np.frombuffer(bufs[0], dtype=np.uint8)
+            kernels.scale_masked(values, bitmap, x.offset, bufs[0] is not None and x.null_count > 0, a, b, out[i:j])
+        i = j
+    return out
+
+
+_NO_BITMAP = np.zeros(1, dtype=np.uint8)
+
+
 def check_time(block: Block, part: LogPart, prev_t):
     """Check uniform sampling of one block against its part's time base.
 
@@ -95,30 +124,22 @@ def check_time(block: Block, part: LogPart, prev_t):
     time must stay within half a step of ``t0 + i * dt`` so that sample
     ``i`` is unambiguous.  Raises :class:`InputError` naming the line.
     """
-    t = block.time
+    t = np.ascontiguousarray(block.time, dtype=np.float64)
     if t.size == 0:
         return prev_t
-    bad = np.flatnonzero(~np.isfinite(t))
-    if bad.size:
-        raise InputError("time_s is missing or not a number", file=part.path, line=block.line_of(int(bad[0])))
-    steps = np.diff(t) if prev_t is None else np.diff(t, prepend=prev_t)
-    off = 1 if prev_t is None else 0
-    if steps.size:
-        nonmono = np.flatnonzero(steps <= 0)
-        if nonmono.size:
-            r = int(nonmono[0]) + off
-            raise InputError(f"time is not increasing: t = {t[r]:.9g} s follows {t[r] - steps[r - off]:.9g} s",
-                             file=part.path, line=block.line_of(r))
-        irregular = np.flatnonzero(np.abs(steps - part.dt) > JITTER * part.dt)
-        if irregular.size:
-            r = int(irregular[0]) + off
-            raise InputError(f"irregular time: step {steps[r - off]:.6g} s at t = {t[r]:.9g} s differs from the "
-                             f"sample step {part.dt:.6g} s by more than 1 %", file=part.path, line=block.line_of(r))
-    ideal = part.t0 + (block.start + np.arange(t.size)) * part.dt
-    drift = np.flatnonzero(np.abs(t - ideal) > 0.5 * part.dt)
-    if drift.size:
-        r = int(drift[0])
-        raise InputError(f"irregular time: t = {t[r]:.9g} s is more than half a step from the uniform time base "
-                         f"{ideal[r]:.9g} s (t0 {part.t0:.9g} s, step {part.dt:.6g} s)", file=part.path,
-                         line=block.line_of(r))
-    return float(t[-1])
+    kind, r = kernels.first_bad_time(t, 0.0 if prev_t is None else prev_t, prev_t is not None,
+                                     part.t0, block.start, part.dt, JITTER)
+    if kind == 0:
+        return float(t[-1])
+    before = t[r - 1] if r > 0 else prev_t
+    where = dict(file=part.path, line=block.line_of(r))
+    if kind == 1:
+        raise InputError("time_s is missing or not a number", **where)
+    if kind == 2:
+        raise InputError(f"time is not increasing: t = {t[r]:.9g} s follows {before:.9g} s", **where)
+    if kind == 3:
+        raise InputError(f"irregular time: step {t[r] - before:.6g} s at t = {t[r]:.9g} s differs from the "
+                         f"sample step {part.dt:.6g} s by more than 1 %", **where)
+    ideal = part.t0 + (block.start + r) * part.dt
+    raise InputError(f"irregular time: t = {t[r]:.9g} s is more than half a step from the uniform time base "
+                     f"{ideal:.9g} s (t0 {part.t0:.9g} s, step {part.dt:.6g} s)", **where)

@@ -21,7 +21,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from ..errors import InputError
-from .base import Block, LogFile, LogPart, check_time
+from .base import Block, LogFile, LogPart, check_time, scaled
 
 NAME = "CSV"
 SUFFIXES = (".csv", ".txt")
@@ -310,7 +310,7 @@ def _produce(part: LogPart, include, out, stop):
             hq.put(None)
 
 
-def iter_blocks(part: LogPart, channels, on_bytes=None):
+def iter_blocks(part: LogPart, channels, on_bytes=None, scale=None):
     log = part.log
     names = log.private["names"]
     unknown = [c for c in channels if c not in names]
@@ -336,9 +336,12 @@ def iter_blocks(part: LogPart, channels, on_bytes=None):
                 if row + t.size > part.n:
                     raise InputError(f"irregular time: more rows than the time span {part.t0:.9g}..{part.t_end:.9g} s "
                                      f"holds at a step of {part.dt:.6g} s", file=log.path, line=line)
-                block = Block(start=row, time=t,
-                              values={c: table.column(i + 1).to_numpy() for i, c in enumerate(channels)},
-                              lines=lines)
+                if scale is None:
+                    values = {c: table.column(i + 1).to_numpy() for i, c in enumerate(channels)}
+                else:
+                    values = {c: scaled(table.column(i + 1).chunks,
+                                        t.size, *scale[c]) for i, c in enumerate(channels)}
+                block = Block(start=row, time=t, values=values, lines=lines)
                 del table
                 prev_t = check_time(block, part, prev_t)
                 row += t.size

@@ -14,7 +14,7 @@ import numpy as np
 from nptdms import TdmsFile
 
 from ..errors import InputError
-from .base import Block, LogFile, LogPart
+from .base import Block, LogFile, LogPart, scaled
 
 NAME = "TDMS"
 SUFFIXES = (".tdms",)
@@ -104,7 +104,7 @@ def open_log(path, head: bytes, *, block_rows: int = BLOCK_ROWS) -> LogFile:
     return log
 
 
-def iter_blocks(part: LogPart, channels, on_bytes=None):
+def iter_blocks(part: LogPart, channels, on_bytes=None, scale=None):
     log = part.log
     step = log.private["block_rows"]
     bytes_per_row = log.size_bytes / max(1, sum(p.n * len(p.channels) for p in log.parts))
@@ -121,6 +121,8 @@ def iter_blocks(part: LogPart, channels, on_bytes=None):
                                      channel=c) from None
                 if values[c].size != b - a:
                     raise InputError("truncated TDMS data", file=log.path, channel=c)
+                if scale is not None:
+                    values[c] = scaled([values[c]], b - a, *scale[c])
             yield Block(start=a, time=part.t0 + np.arange(a, b) * part.dt, values=values)
             if on_bytes is not None:
                 on_bytes(int((b - a) * len(channels) * bytes_per_row))

@@ -79,6 +79,9 @@ class SynthConfig:
     Track and excitation
         ``track`` (:class:`TrackParams`), ``roughness_rms_um`` (RMS of the
         rail roughness between ``roughness_lambda_m`` wavelengths).
+    Compute
+        ``n_jobs``: threads simulating passages in parallel (the kernels
+        release the GIL; results do not depend on it).
     Effects
         ``effects``: list of dicts ``{"effect": NAME, ...}`` (see
         :mod:`loadshare.synth.effects`); never written into the campaign.
@@ -114,7 +117,7 @@ class SynthConfig:
     roughness_lambda_m: tuple = (0.01, 0.12)
     track: TrackParams = field(default_factory=TrackParams)
     effects: list = field(default_factory=list)
-    n_jobs: int = 1
+    n_jobs: int = 2
 
     @classmethod
     def preset(cls, section: str, **overrides) -> "SynthConfig":
@@ -172,6 +175,13 @@ class SynthConfig:
             bad("track.n_sleepers", "the track needs at least 15 sleepers (7 instrumented in the middle)")
         if self.passage_interval_s < 0:
             bad("passage_interval_s", "passage_interval_s must be >= 0")
+        from ..consist import parse_consist
+        from .vehicles import VEHICLE_TABLES
+        for c in self.consist_list():
+            try:
+                parse_consist(c, VEHICLE_TABLES)
+            except ValueError as exc:
+                bad("consists", str(exc))
         if not isinstance(self.effects, (list, tuple)):
             bad("effects", "effects must be a list of dicts")
         for i, e in enumerate(self.effects):

@@ -20,6 +20,7 @@ import numpy as np
 
 from .kernels import band_cholesky, newmark_passage
 from .track import TrackModel
+from .vehicles import hertz_stiffness
 
 
 def to_band(A, p: int) -> np.ndarray:
@@ -117,7 +118,7 @@ class PassageSimulator:
         tr = self.track
         x_min = tr.x_nodes[0] + 1e-9
         x_max = tr.x_nodes[-1] - 1e-9
-        kH = np.array([_kh(P, D) for P, D in zip(wheels.load_N, wheels.diameter_m)])
+        kH = np.array([hertz_stiffness(P, D) for P, D in zip(wheels.load_N, wheels.diameter_m)])
         out = np.zeros((int(n_steps), len(obs.names)))
         it = newmark_passage(self.Lt, self.dinv, self.indptr, self.indices, self.m_data, self.c_data, self.Ainv, self.dt, int(n_steps),
                              float(tr.x_nodes[0]), float(tr.le), tr.elem_dof,
@@ -131,10 +132,6 @@ class PassageSimulator:
                              obs.dof, obs.w, obs.c, obs.nl, out)
         return out, it
 
-
-def _kh(P, D):
-    from .vehicles import hertz_stiffness
-    return hertz_stiffness(P, D)
 
 
 def _on_pattern(A, pattern):

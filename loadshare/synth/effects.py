@@ -37,7 +37,8 @@ lateral_imbalance   ``fraction`` (0.5): share of each axle load on the left
                     wheel
 wheel_flat          ``axle`` (index in the train, int or list) or
                     ``vehicle`` (index in the consist: all its axles),
-                    ``length_mm`` (50), ``depth_mm`` (``l^2 / (4 D)``),
+                    ``length_mm`` (50), ``depth_mm`` (``l^2 / (8 D)``,
+                    a rounded flat: haversine dip once per revolution),
                     ``side`` ("both"), ``passages`` (default all)
 ==================  ========================================================
 """
@@ -281,5 +282,7 @@ def drift_signal(t_abs: np.ndarray, rate: float, kind: str, rng: np.random.Gener
 
 
 def flat_depth(length_m: float, diameter_m: float) -> float:
-    """Depth [m] of a flat of chord ``l`` on a wheel of diameter ``D``: ``l^2 / (4 D)``."""
-    return length_m ** 2 / (4.0 * diameter_m)
+    """Depth [m] of a rounded (worn) flat of length ``l`` on a wheel of radius
+    ``R = D/2``: ``l^2 / (16 R) = l^2 / (8 D)`` (half the sagitta of a fresh
+    flat's chord, the depth of the haversine dip the wheel rolls through)."""
+    return length_m ** 2 / (8.0 * diameter_m)

@@ -31,7 +31,6 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..errors import InputError
 from .config import SynthConfig
 from .dynamics import Observables, PassageSimulator
 from .effects import drift_signal, flat_depth, parse_effects
@@ -377,9 +376,3 @@ def campaign_manifest(cfg: SynthConfig, logs) -> dict:
         "vehicles": {k: dict(v) for k, v in VEHICLE_TABLES.items()},
         "daq": {"files": [f"data/{lg['stem']}.{ext}" for lg in logs]},
     }
-
-
-def check_output_dir(out_dir) -> None:
-    import os
-    if os.path.exists(out_dir):
-        raise InputError("output folder exists already (use --force to replace it)", file=out_dir)

@@ -86,6 +86,41 @@ def csr_matvec2(indptr, indices, m_data, c_data, x1, x2, y):
 
 
 @njit(cache=True)
+def dense_solve_inplace(J, R, m, x):
+    """Solve ``J[:m, :m] x = R[:m]`` by Gaussian elimination with partial
+    pivoting; ``J`` and ``R`` are overwritten (small systems, no allocation)."""
+    for k in range(m):
+        piv = k
+        big = abs(J[k, k])
+        for i in range(k + 1, m):
+            if abs(J[i, k]) > big:
+                big = abs(J[i, k])
+                piv = i
+        if big == 0.0:
+            raise ValueError("singular coupling system")
+        if piv != k:
+            for j in range(k, m):
+                tmp = J[k, j]
+                J[k, j] = J[piv, j]
+                J[piv, j] = tmp
+            tmp = R[k]
+            R[k] = R[piv]
+            R[piv] = tmp
+        inv = 1.0 / J[k, k]
+        for i in range(k + 1, m):
+            f = J[i, k] * inv
+            if f != 0.0:
+                for j in range(k + 1, m):
+                    J[i, j] -= f * J[k, j]
+                R[i] -= f * R[k]
+    for i in range(m - 1, -1, -1):
+        s = R[i]
+        for j in range(i + 1, m):
+            s -= J[i, j] * x[j]
+        x[i] = s / J[i, i]
+
+
+@njit(cache=True)
 def _support_force(w, wd, dwd, k0, c0, gap, wref, nexp):
     """Ballast-half force law (see ``track.SupportLaw``): (R, dR/dw)."""
     e = w - gap
@@ -159,6 +194,7 @@ def newmark_passage(Lt, dinv, indptr, indices, m_data, c_data, Ainv, dt, n_steps
     nsys_max = nw + nnl
     S = np.zeros((nsys_max, nsys_max))
     Jw = np.zeros((nsys_max, nsys_max))
+    dx = np.zeros(nsys_max)
     r_tol = 1e-7 * max(1.0, np.max(w_load))
     X = np.zeros(nsys_max)
     R = np.zeros(nsys_max)
@@ -280,8 +316,10 @@ def newmark_passage(Lt, dinv, indptr, indices, m_data, c_data, Ainv, dt, n_steps
         it = 0
         while m > 0:
             it += 1
-            J = Jw[:m, :m]
-            J[:, :] = 0.0
+            J = Jw
+            for i in range(m):
+                for k in range(m):
+                    J[i, k] = 0.0
             for i in range(na):
                 j = act[i]
                 dl = cj[i] - X[i] / (w_mass[j] * a0)
@@ -324,7 +362,7 @@ def newmark_passage(Lt, dinv, indptr, indices, m_data, c_data, Ainv, dt, n_steps
                     rbig = abs(R[i])
             if rbig < r_tol or it > 40:
                 break
-            dx = np.linalg.solve(np.ascontiguousarray(J), R[:m])
+            dense_solve_inplace(J, R, m, dx)
             big = 0.0
             for i in range(m):
                 X[i] -= dx[i]
@@ -342,9 +380,10 @@ def newmark_passage(Lt, dinv, indptr, indices, m_data, c_data, Ainv, dt, n_steps
             for q in range(2):
                 b[nl_dof[k, q]] -= nl_w[k, q] * X[na + k]
             G[k] = X[na + k]
-        band_solve(Lt, dinv, b, du, work)
+        if m > 0:
+            band_solve(Lt, dinv, b, du, work)
         for i in range(n):
-            un = u0[i] + du[i]
+            un = u0[i] + du[i] if m > 0 else u0[i]
             an = a0 * (un - u[i]) - a2 * v[i] - acc[i]
             v[i] = v[i] + 0.5 * dt * (acc[i] + an)
             acc[i] = an

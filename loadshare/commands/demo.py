@@ -1,0 +1,123 @@
+"""``loadshare demo``: the whole pipeline on bundled synthetic campaigns.
+
+Three campaigns are generated with a fixed seed, in the field format:
+
+* ``clean``  — a clean ballast section, CSV logs;
+* ``sandy``  — a sand-fouled section, NI TDMS logs;
+* ``site-x`` — a sandy section with an effect that nobody declared (the
+  demo knows it; the files do not), for the residual loop to find.
+
+Each is ingested into a canonical netCDF, its passages found, its sharing
+ratios computed (``share``), the clean and sandy sections compared, the
+residual loop run, and an HTML report written.  The generator's truth is
+printed beside the estimates.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+#: the undeclared effect of the site-x campaign
+SITE_X_EFFECT = {"effect": "voided_sleeper", "sleeper": "5", "gap_mm": 0.3}
+
+
+def add_arguments(p):
+    p.add_argument("-o", "--output", default="demo-output", help="folder to write into (default demo-output)")
+    p.add_argument("--passages", type=int, default=10, help="passages per campaign (default 10)")
+    p.add_argument("--seed", type=int, default=2021, help="generator seed (default 2021)")
+    p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
+    p.add_argument("--no-loop", action="store_true", help="skip the residual loop")
+
+
+def _say(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _campaign(out: Path, name, section, n, seed, fmt, effects=()):
+    from ..ingest import ingest_campaign
+    from ..passages import annotate
+    from ..synth import SynthConfig, generate, write_campaign
+
+    raw = out / "raw" / name
+    if raw.exists():
+        import shutil
+
+        shutil.rmtree(raw)
+    _say(f"[{name}] generating {n} passages ({section}, {fmt})")
+    cfg = SynthConfig.preset(section, n_passages=n, seed=seed, fmt=fmt, effects=[dict(e) for e in effects],
+                             campaign_id=f"DEMO-{name}")
+    write_campaign(generate(cfg), raw)
+    nc = out / f"{name}.nc"
+    _say(f"[{name}] ingesting -> {nc}")
+    ingest_campaign(raw, nc, progress=False)
+    annotate(nc)
+    truth = json.loads(Path(f"{raw}.truth.json").read_text())
+    return nc, truth
+
+
+def _fmt_row(vals):
+    return " ".join(f"{v:6.2f}" for v in vals)
+
+
+def run(args):
+    import data_schema
+
+    from ..atomic import write_json
+    from ..report import write_report
+    from ..sharing import ShareConfig, compare, compute_sharing
+
+    t_start = time.time()
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = ShareConfig(n_boot=args.n_boot)
+    camps = {
+        "clean": _campaign(out, "clean", "clean", args.passages, args.seed, "csv"),
+        "sandy": _campaign(out, "sandy", "sandy", args.passages, args.seed + 1, "tdms"),
+    }
+    if not args.no_loop:
+        camps["site-x"] = _campaign(out, "site-x", "sandy", max(4, args.passages // 2 + 1), args.seed + 2,
+                                    "csv", effects=(SITE_X_EFFECT,))
+    results, loops = {}, {}
+    for name, (nc, truth) in camps.items():
+        with data_schema.open_campaign(nc) as tree:
+            _say(f"[{name}] sharing ratios")
+            res = compute_sharing(tree, cfg)
+            results[name] = res
+            write_json(out / f"{name}_share.json", res.to_json())
+            extra = []
+            if not args.no_loop and name != "clean":
+                from ..loop import run_loop, write_json as write_loop_json
+                from ..loop.report import html_section
+
+                _say(f"[{name}] residual loop")
+                lr = run_loop(tree)
+                loops[name] = lr
+                write_loop_json(lr.to_json(), out / f"{name}_loop.json")
+                extra.append(html_section(lr))
+            _say(f"[{name}] report")
+            write_report(out / f"{name}_report.html", tree, res, extra)
+    diff = compare(results["clean"], results["sandy"])
+    write_json(out / "compare_clean_sandy.json", diff)
+
+    lines = [f"loadshare demo: wrote {out}/ in {time.time() - t_start:.0f} s"]
+    for name in ("clean", "sandy"):
+        res, truth = results[name], camps[name][1]
+        js = res.single
+        lines.append(f"  {name:<6} single axle {', '.join(js['sleepers'])}")
+        lines.append(f"         estimate  {_fmt_row(js['ratio_pct'])}   reduced {js['reduced']}")
+        lines.append(f"         truth     {_fmt_row(truth['single_axle']['mean_eq2_pct'])}")
+        if "ratio_pct" in res.dual:
+            lines.append(f"         dual      {_fmt_row(res.dual['ratio_pct'])}   reduced {res.dual['reduced']}")
+            lines.append(f"         truth     {_fmt_row(truth['dual_axle']['ratios_pct'])}")
+        m = res.models["eq1_single"]
+        lines.append(f"         Eq. 1 sigma {m['sigma_m']:.3f} m")
+    lines.append("  difference sandy - clean (single): " + _fmt_row(diff["single"]["difference_pct"]))
+    for name, lr in loops.items():
+        lines.append(f"  loop on {name}: {lr.verdict()}")
+        if name == "site-x":
+            lines.append(f"         (the generator's undeclared effect: {SITE_X_EFFECT})")
+    lines.append("  reports: " + ", ".join(str(out / f"{n}_report.html") for n in camps))
+    print("\n".join(lines))
+    return 0

@@ -1,0 +1,674 @@
+"""DEM ballast bed under a sleeper, driven by a measured rail-seat load.
+
+The paper's Section 4.2.2 validates a PFC3D ballast bed by applying the
+field's sleeper (rail-seat) pressure history and comparing the computed
+sleeper displacement and ballast acceleration with the measured ones
+(test 0.73-0.79 g, simulation 0.69-0.76 g, differences 2.7-8.0 %, mean
+4.65 %).  This module runs the same experiment on a slice of the bed small
+enough for two CPU cores, with :mod:`dem_core`.
+
+Model
+-----
+* A box of plane walls (bottom and four sides, frictional, the ballast law)
+  ``box_x_m x box_y_m`` in plan, filled to ``bed_depth_m`` (paper: 350 mm)
+  with ballast spheres of mean diameter ``grain_diameter_m`` (radii uniform
+  in ``r (1 +- grain_size_spread)``).  Rolling resistance
+  (``mu_r``, elastic-plastic rolling spring, ``|M_r| <= mu_r R_eff F_n``)
+  stands in for the interlocking of angular stones that the paper models
+  with 34-ball clumps.
+* Contact law, Table 4 (ballast): density 2600 kg/m^3,
+  ``k_n = k_s = 5e7 N/m``, ``mu = 0.55``; linear spring-dashpot-slider,
+  Eqs. 8-12, with critical damping ratios ``beta_n = beta_s``.
+* Time step ``dt = 0.3 dt_crit`` (the paper's 30 % reduction) unless given.
+* Settling: lattice fill with small random offsets, PFC local damping
+  ``alpha = 0.7`` until the unbalanced-force ratio is below
+  ``settle_ratio`` (the paper's 1e-4 criterion, relaxed by default to 1e-3
+  for speed), then the sleeper is lowered onto the bed and settled again
+  under its own weight.
+* Sleeper: a rigid :class:`dem_core.BoxSleeper` covering the box (minus a
+  clearance smaller than any grain radius), mass ``sleeper_mass_kg`` (the
+  slice's share of a sleeper), guided vertically and driven by the force
+  ``F(t) = -load_fraction * P(t)`` (N, downward), ``P`` the rail-seat load,
+  so ``M dv/dt = F(t) + F_contacts - M g``.
+* ``load_fraction``: the slice carries the share of the rail-seat load
+  that falls on its footprint, ``A_slice / A_half_sleeper``, with the half
+  sleeper's bearing area ``half_sleeper_bearing_area_m2`` (type II
+  concrete sleeper, 2.5 m x 0.27 m / 2 = 0.34 m^2): uniform pressure
+  under the half sleeper.
+* Outputs (SI; displacement positive *downward* as in the field format):
+  ``sleeper_displacement_m`` = -(z_sleeper - z_settled);
+  ``ballast_acceleration_m_s2``: vertical acceleration of the grains whose
+  centres lie within ``accelerometer_band_m`` of ``accelerometer_depth_m``
+  below the sleeper bottom, mass weighted (the acceleration of the layer's
+  centre of mass), taken as the difference of the layer's mean velocity
+  over each sampling interval (a boxcar average, which does not alias the
+  kHz contact rattle), then low-passed at ``accel_lowpass_hz``;
+  energy components of the particles (Eq. 16,
+  ``W = dE_k + dE_g + dE_s + E_d + E_f``) and their closure residual.
+
+What is scaled, and why
+-----------------------
+* *Geometry*: one rail-seat region (default 0.3 m x 0.3 m) instead of the
+  paper's half-track model; the load is scaled by ``load_fraction``.
+* *Grains*: spheres with rolling resistance instead of 34-ball clumps
+  (about 30x fewer contact spheres); no sand.
+* *Time*: the load history is cut to ``max_duration_s`` (default 1 s, the
+  first wheels of a passage) because the time step is ~1e-5 s; time itself
+  is not scaled and masses are physical, so accelerations are not distorted.
+Nothing else is scaled.
+
+Public API
+----------
+``BallastBedConfig`` (dataclass), ``simulate_ballast_bed(load_time_s, load_N,
+config) -> xarray.Dataset``, ``compare(measured, simulated) -> dict``,
+``passage_histories(tree, sleeper, passage) -> dict`` (campaign side).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .errors import InputError
+
+G0 = 9.80665  # m/s^2, one g (standard gravity) for reporting peaks
+
+
+@dataclass
+class BallastBedConfig:
+    """Parameters of the ballast-bed slice (SI units; see module doc)."""
+
+    box_x_m: float = 0.30                 # plan size along the sleeper (m)
+    box_y_m: float = 0.30                 # plan size along the track (m)
+    bed_depth_m: float = 0.35             # settled ballast depth (m), paper 350 mm
+    grain_diameter_m: float = 0.045       # mean ballast grain diameter (m)
+    grain_size_spread: float = 0.15       # radii uniform in r (1 +- spread)
+    density_kg_m3: float = 2600.0         # Table 4
+    kn_N_m: float = 5.0e7                 # Table 4
+    ks_N_m: float = 5.0e7                 # Table 4
+    mu: float = 0.55                      # Table 4
+    mu_rolling: float = 0.15              # stands in for grain angularity
+    beta_n: float = 0.2                   # normal critical damping ratio (Eq. 11)
+    beta_s: float = 0.2                   # shear critical damping ratio (Eq. 12)
+    porosity: float = 0.42                # used to size the fill
+    sleeper_mass_kg: float = 30.0         # slice's share of a ~250 kg sleeper
+    sleeper_thickness_m: float = 0.20     # geometry only
+    sleeper_clearance_m: float = 0.005    # gap to the side walls (< grain radius)
+    half_sleeper_bearing_area_m2: float = 0.34
+    load_fraction: float | None = None    # default: slice area / half-sleeper area
+    accelerometer_depth_m: float = 0.15   # below the sleeper bottom
+    accelerometer_band_m: float | None = None  # default: one grain diameter
+    sample_rate_hz: float = 5000.0        # output sampling
+    accel_lowpass_hz: float | None = 200.0
+    max_duration_s: float = 1.0           # load history cut to this length
+    dt_s: float | None = None             # default 0.3 x critical
+    settle_ratio: float = 1e-3            # unbalanced-force ratio to stop settling
+    settle_max_s: float = 3.0             # simulated seconds of settling at most
+    settle_damping: float = 0.7           # PFC local damping while settling
+    dynamic_damping: float = 0.0          # local damping under the load
+    seed: int = 1
+    threads: int | None = None            # numba threads (default: numba's)
+    vtk_dir: str | None = None            # write a VTK series here
+    vtk_rate_hz: float = 100.0            # VTK frames per simulated second
+    progress: bool = False
+
+    def validate(self) -> None:
+        pos = ["box_x_m", "box_y_m", "bed_depth_m", "grain_diameter_m", "density_kg_m3",
+               "kn_N_m", "ks_N_m", "sleeper_mass_kg", "sleeper_thickness_m",
+               "half_sleeper_bearing_area_m2", "sample_rate_hz", "max_duration_s",
+               "settle_max_s", "vtk_rate_hz", "porosity"]
+        for name in pos:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"must be a positive number, got {v!r}", key=name)
+        for name in ("mu", "mu_rolling", "grain_size_spread", "accelerometer_depth_m",
+                     "sleeper_clearance_m", "dynamic_damping"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"must be >= 0, got {v!r}", key=name)
+        if self.grain_size_spread >= 0.5:
+            raise InputError("must be < 0.5", key="grain_size_spread")
+        if not self.porosity < 1:
+            raise InputError("must be < 1", key="porosity")
+        for name in ("beta_n", "beta_s", "settle_damping", "dynamic_damping"):
+            v = getattr(self, name)
+            if not 0 <= v < 1:
+                raise InputError(f"must be in [0, 1), got {v!r}", key=name)
+        rmin = 0.5 * self.grain_diameter_m * (1 - self.grain_size_spread)
+        if self.sleeper_clearance_m >= rmin:
+            raise InputError(f"must be smaller than the smallest grain radius ({rmin:g} m)",
+                             key="sleeper_clearance_m")
+        if min(self.box_x_m, self.box_y_m) < 2.2 * self.grain_diameter_m:
+            raise InputError("box must be at least ~2 grains wide", key="box_x_m")
+        if self.accelerometer_depth_m >= self.bed_depth_m:
+            raise InputError(f"accelerometer depth {self.accelerometer_depth_m} m is not inside "
+                             f"the {self.bed_depth_m} m bed", key="accelerometer_depth_m")
+        if self.load_fraction is not None and not (0 < self.load_fraction <= 10):
+            raise InputError("must be in (0, 10]", key="load_fraction")
+
+    @property
+    def sleeper_half_extents(self) -> np.ndarray:
+        return np.array([0.5 * self.box_x_m - self.sleeper_clearance_m,
+                         0.5 * self.box_y_m - self.sleeper_clearance_m,
+                         0.5 * self.sleeper_thickness_m])
+
+    @property
+    def effective_load_fraction(self) -> float:
+        if self.load_fraction is not None:
+            return float(self.load_fraction)
+        h = self.sleeper_half_extents
+        return float(4 * h[0] * h[1] / self.half_sleeper_bearing_area_m2)
+
+
+def _check_history(t, f):
+    t = np.asarray(t, dtype=float).reshape(-1)
+    f = np.asarray(f, dtype=float).reshape(-1)
+    if t.size != f.size:
+        raise InputError(f"load history has {t.size} times but {f.size} loads", key="load_N")
+    if t.size < 2:
+        raise InputError("load history needs at least two samples", key="load_time_s")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f))):
+        raise InputError("load history has NaN or infinite values", key="load_N")
+    if np.any(np.diff(t) <= 0):
+        raise InputError("load history times must increase strictly", key="load_time_s")
+    return t, f
+
+
+def _fill(cfg: BallastBedConfig, rng):
+    """Lattice fill sized to give ``bed_depth_m`` after settling."""
+    rmean = 0.5 * cfg.grain_diameter_m
+    rmax = rmean * (1 + cfg.grain_size_spread)
+    s = 2.1 * rmax
+    nx = max(1, int((cfg.box_x_m - 0.2 * rmax) // s))
+    ny = max(1, int((cfg.box_y_m - 0.2 * rmax) // s))
+    v_mean = 4.0 / 3.0 * math.pi * rmean ** 3 * (1 + cfg.grain_size_spread ** 2)
+    n = int(round(cfg.box_x_m * cfg.box_y_m * cfg.bed_depth_m * (1 - cfg.porosity) / v_mean))
+    n = max(n, nx * ny)
+    nz = int(math.ceil(n / (nx * ny)))
+    k = np.arange(n)
+    ix, iy, iz = k % nx, (k // nx) % ny, k // (nx * ny)
+    gx = (cfg.box_x_m - nx * s) / 2
+    gy = (cfg.box_y_m - ny * s) / 2
+    # odd layers shifted by a quarter spacing and all grains jittered, so
+    # that the fill does not settle as stable vertical columns
+    shift = 0.25 * s * (iz % 2)
+    pos = np.stack([gx + (ix + 0.5) * s + shift, gy + (iy + 0.5) * s + shift,
+                    (iz + 0.5) * s], axis=1)
+    pos[:, :2] += rng.uniform(-0.2 * s, 0.2 * s, (n, 2))
+    pos[:, 0] = np.clip(pos[:, 0], 1.05 * rmax, cfg.box_x_m - 1.05 * rmax)
+    pos[:, 1] = np.clip(pos[:, 1], 1.05 * rmax, cfg.box_y_m - 1.05 * rmax)
+    radii = rmean * (1 + cfg.grain_size_spread * rng.uniform(-1, 1, n))
+    return pos, radii, (nz + 1) * s
+
+
+def _lowpass(t, y, fc):
+    if fc is None or len(y) < 16:
+        return np.asarray(y, dtype=float)
+    from scipy.signal import butter, sosfiltfilt
+
+    dt = float(np.median(np.diff(t)))
+    nyq = 0.5 / dt
+    if fc >= nyq:
+        return np.asarray(y, dtype=float)
+    sos = butter(4, fc / nyq, output="sos")
+    return sosfiltfilt(sos, np.asarray(y, dtype=float))
+
+
+def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = None) -> xr.Dataset:
+    """Settle a ballast bed, drive its sleeper by a rail-seat load history.
+
+    Parameters
+    ----------
+    load_time_s : (n,) array
+        Times of the load samples (s), strictly increasing; the run starts
+        at the first one (output ``time`` is measured from it).
+    load_N : (n,) array
+        Rail-seat load (N, positive = compressive, pushing the sleeper
+        down); the slice receives ``config.effective_load_fraction`` of it.
+    config : BallastBedConfig, optional
+
+    Returns
+    -------
+    xarray.Dataset with dimension ``time`` (s since the first load sample):
+    ``rail_seat_load_N``, ``sleeper_force_N`` (applied, downward positive),
+    ``sleeper_displacement_m`` (downward positive, from the settled
+    position), ``sleeper_velocity_m_s`` (downward positive),
+    ``sleeper_reaction_N`` (ballast on sleeper, upward positive),
+    ``ballast_acceleration_m_s2`` (upward positive, low-passed) and
+    ``ballast_acceleration_raw_m_s2``, and the energy changes since the
+    load start ``energy_<component>_J`` (boundary_work, kinetic,
+    gravitational, strain, dashpot, friction, rolling, local_damping,
+    residual).  Attributes: the configuration (JSON), particle count,
+    ``dt_s``, ``load_fraction``, ``energy_closure`` (|residual| / max(|W|,
+    |dE_g|) at the end), settling statistics.
+    """
+    import dem_core as dc
+    from dem_core.energy import EnergyTracker
+    from dem_core.vtk import SimulationVTKWriter
+
+    cfg = config or BallastBedConfig()
+    cfg.validate()
+    t_in, f_in = _check_history(load_time_s, load_N)
+    keep = t_in <= t_in[0] + cfg.max_duration_s
+    t_load = t_in[keep] - t_in[0]
+    p_load = f_in[keep]
+    if t_load.size < 2:
+        raise InputError("load history is shorter than two samples after the cut",
+                         key="max_duration_s")
+    duration = float(t_load[-1])
+    if cfg.threads:
+        import numba
+
+        numba.set_num_threads(int(cfg.threads))
+    wall0 = _time.perf_counter()
+    rng = np.random.default_rng(cfg.seed)
+    pos, radii, fill_h = _fill(cfg, rng)
+    top = fill_h + cfg.sleeper_thickness_m + 4 * cfg.grain_diameter_m
+    sim = dc.Simulation((0.0, 0.0, 0.0), (cfg.box_x_m, cfg.box_y_m, top),
+                        gravity=(0.0, 0.0, -9.81), seed=cfg.seed,
+                        local_damping=cfg.settle_damping)
+    ballast = sim.add_material("ballast", cfg.density_kg_m3)
+    sim.set_contact(ballast, ballast, dc.ContactLaw(
+        kn=cfg.kn_N_m, ks=cfg.ks_N_m, mu=cfg.mu, beta_n=cfg.beta_n, beta_s=cfg.beta_s,
+        mu_r=cfg.mu_rolling))
+    sim.add_spheres(pos, radii, material=ballast)
+    for point, normal in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0), (1, 0, 0)),
+                          ((cfg.box_x_m, 0, 0), (-1, 0, 0)), ((0, 0, 0), (0, 1, 0)),
+                          ((0, cfg.box_y_m, 0), (0, -1, 0))):
+        sim.add_wall(dc.PlaneWall(point, normal, material=ballast))
+    dt = 0.3 * sim.critical_timestep() if cfg.dt_s is None else float(cfg.dt_s)
+    max_steps = int(cfg.settle_max_s / dt)
+    ratio1 = sim.run_to_equilibrium(ratio=cfg.settle_ratio, max_steps=max_steps // 2,
+                                    check_every=500, dt=dt, progress=cfg.progress)
+
+    # the sleeper, just above the settled bed, loaded from t0 on
+    x = sim.positions
+    bed_top = float(np.max(x[:, 2] + sim.radii))
+    half = cfg.sleeper_half_extents
+    frac = cfg.effective_load_fraction
+    clock = {"t0": math.inf}
+
+    def force(t):
+        t = np.asarray(t, dtype=float)
+        rel = t - clock["t0"]
+        val = -frac * np.interp(rel, t_load, p_load, left=0.0, right=float(p_load[-1]))
+        return np.where(rel >= 0.0, val, 0.0)
+
+    sleeper = dc.BoxSleeper((0.5 * cfg.box_x_m, 0.5 * cfg.box_y_m, bed_top + 1e-4 + half[2]),
+                            half, ballast, mass=cfg.sleeper_mass_kg, force=force,
+                            include_weight=True)
+    sim.add_sleeper(sleeper)
+    ratio2 = sim.run_to_equilibrium(ratio=cfg.settle_ratio, max_steps=max_steps // 2,
+                                    check_every=500, dt=dt, progress=cfg.progress)
+    settle_s = float(sim.time)
+    settle_wall = _time.perf_counter() - wall0
+
+    # the load phase
+    sim.local_damping = float(cfg.dynamic_damping)
+    vel = sim.velocities
+    vel[:] = 0.0
+    sim.angular_velocities[:] = 0.0
+    sim.energy.reset()
+    clock["t0"] = float(sim.time)
+    z0 = float(sleeper.position[2])
+    bottom = z0 - half[2]
+    band = cfg.accelerometer_band_m or cfg.grain_diameter_m
+    zc = bottom - cfg.accelerometer_depth_m
+    zs = sim.positions[:, 2]
+    sel = np.nonzero(np.abs(zs - zc) <= 0.5 * band)[0]
+    if sel.size == 0:
+        sel = np.argsort(np.abs(zs - zc))[:max(1, int(0.5 * len(zs) ** (2 / 3)))]
+    msel = sim.masses[sel]
+    mtot = float(np.sum(msel))
+
+    every = max(1, int(round(1.0 / (cfg.sample_rate_hz * dt))))
+    nsteps = int(math.ceil(duration / dt))
+    keys = EnergyTracker.KEYS
+    rec = {k: [] for k in ("t", "disp", "vel", "react", "vz", "step")}
+    erec = {k: [] for k in tuple(keys) + ("residual",)}
+
+    def sample(s):
+        rec["step"].append(int(s.step_count))
+        rec["t"].append(float(s.time) - clock["t0"])
+        rec["disp"].append(-(float(sleeper.position[2]) - z0))
+        rec["vel"].append(-float(sleeper.velocity_now[2]))
+        rec["react"].append(float(sleeper.contact_force[2]))
+        rec["vz"].append(float(np.sum(msel * s.velocities[sel, 2])) / mtot)
+        comp = s.energy.components()
+        for k in erec:
+            erec[k].append(float(comp[k]))
+
+    sample(sim)
+    sim.add_fix(sample, every=every)
+    writer = None
+    if cfg.vtk_dir:
+        writer = SimulationVTKWriter(cfg.vtk_dir, "ballast_bed")
+        writer.write(sim)
+        sim.add_fix(writer, every=max(1, int(round(1.0 / (cfg.vtk_rate_hz * dt)))))
+    t_run = _time.perf_counter()
+    sim.run(steps=nsteps, dt=dt, progress=cfg.progress)
+    run_wall = _time.perf_counter() - t_run
+    if rec["step"][-1] != sim.step_count:
+        sample(sim)
+
+    t = np.asarray(rec["t"])
+    vz = np.asarray(rec["vz"])
+    acc_raw = np.zeros_like(vz)
+    if len(t) > 1:
+        # boxcar-averaged acceleration over each sampling interval, centred
+        a_mid = np.diff(vz) / np.diff(t)
+        acc_raw[1:] = a_mid
+        acc_raw[0] = a_mid[0]
+    acc = _lowpass(t, acc_raw, cfg.accel_lowpass_hz)
+    p_out = np.interp(t, t_load, p_load)
+    comp_end = sim.energy.components()
+    scale = max(abs(comp_end["boundary_work"]), abs(comp_end["gravitational"]))
+    closure = abs(comp_end["residual"]) / scale if scale > 0 else 0.0
+
+    ds = xr.Dataset(coords={"time": ("time", t, {"units": "s", "long_name":
+                                                 "time since the first load sample"})})
+    ds["rail_seat_load_N"] = ("time", p_out, {"units": "N", "long_name": "rail-seat load (input)"})
+    ds["sleeper_force_N"] = ("time", frac * p_out,
+                             {"units": "N", "long_name": "load applied to the slice, downward"})
+    ds["sleeper_displacement_m"] = ("time", np.asarray(rec["disp"]),
+                                    {"units": "m", "long_name": "sleeper displacement, positive downward"})
+    ds["sleeper_velocity_m_s"] = ("time", np.asarray(rec["vel"]),
+                                  {"units": "m s-1", "long_name": "sleeper velocity, positive downward"})
+    ds["sleeper_reaction_N"] = ("time", np.asarray(rec["react"]),
+                                {"units": "N", "long_name": "ballast force on the sleeper, upward"})
+    ds["ballast_acceleration_m_s2"] = ("time", acc, {
+        "units": "m s-2", "long_name": "vertical ballast acceleration at the accelerometer depth",
+        "lowpass_hz": np.nan if cfg.accel_lowpass_hz is None else float(cfg.accel_lowpass_hz)})
+    ds["ballast_acceleration_raw_m_s2"] = ("time", acc_raw, {
+        "units": "m s-2", "long_name": "vertical ballast acceleration, sampling-interval mean"})
+    for k, vals in erec.items():
+        ds[f"energy_{k}_J"] = ("time", np.asarray(vals), {
+            "units": "J", "long_name": f"change of {k.replace('_', ' ')} since the load start"
+            if k != "residual" else "energy balance residual W - (dEk + dEg + dEs + Ed + Ef)"})
+    ds.attrs.update({
+        "title": "DEM ballast bed under a sleeper slice, driven by a rail-seat load",
+        "source": "loadshare.dem_bridge with dem_core",
+        "config_json": json.dumps(dataclasses.asdict(cfg)),
+        "n_particles": int(sim.n_spheres),
+        "n_accelerometer_particles": int(sel.size),
+        "accelerometer_z_m": zc,
+        "dt_s": dt,
+        "load_fraction": frac,
+        "settle_time_s": settle_s,
+        "settle_unbalanced_ratio": float(ratio2),
+        "settle_unbalanced_ratio_before_sleeper": float(ratio1),
+        "energy_closure": float(closure),
+        "wall_time_settle_s": settle_wall,
+        "wall_time_load_s": run_wall,
+        "sphere_steps_per_s": sim.n_spheres * nsteps / run_wall if run_wall > 0 else np.nan,
+    })
+    if writer is not None:
+        ds.attrs["vtk_series"] = str(Path(cfg.vtk_dir) / "ballast_bed_particles.pvd")
+    return ds
+
+
+# --------------------------------------------------------------- comparison
+
+def _get(obj, name):
+    if isinstance(obj, xr.Dataset):
+        return obj[name].values if name in obj else None
+    return None if obj.get(name) is None else np.asarray(obj[name], dtype=float)
+
+
+def _times(obj):
+    if isinstance(obj, xr.Dataset):
+        return np.asarray(obj["time"].values, dtype=float)
+    return np.asarray(obj["time"], dtype=float)
+
+
+def wheel_times_from_load(t, load, min_separation_s=0.02, rel_height=0.3):
+    """Times (s) of the peaks of a rail-seat load history, one per wheel:
+    local maxima above ``rel_height`` of the largest, at least
+    ``min_separation_s`` apart."""
+    from scipy.signal import find_peaks
+
+    t = np.asarray(t, dtype=float)
+    load = np.asarray(load, dtype=float)
+    if len(t) < 3 or not np.any(load > 0):
+        return np.array([])
+    dt = float(np.median(np.diff(t)))
+    pk, _ = find_peaks(load, height=rel_height * load.max(),
+                       distance=max(1, int(min_separation_s / dt)),
+                       prominence=0.2 * load.max())
+    return t[pk]
+
+
+def _per_wheel_peaks(t, a, wheel_times):
+    if len(wheel_times) == 0 or len(t) == 0:
+        return np.array([])
+    wt = np.sort(np.asarray(wheel_times, dtype=float))
+    mids = 0.5 * (wt[1:] + wt[:-1])
+    spacing = float(np.median(np.diff(wt))) if len(wt) > 1 else (t[-1] - t[0])
+    edges = np.concatenate([[wt[0] - 0.5 * spacing], mids, [wt[-1] + 0.5 * spacing]])
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (t >= lo) & (t < hi)
+        out.append(float(np.max(np.abs(a[m]))) / G0 if np.any(m) else np.nan)
+    return np.array(out)
+
+
+def compare(measured, simulated, *, wheel_times_s=None, lowpass_hz="auto") -> dict:
+    """Errors of a simulated ballast-bed response against a measured one.
+
+    Parameters
+    ----------
+    measured, simulated : xarray.Dataset or dict
+        With ``time`` (s, same origin) and any of ``sleeper_displacement_m``
+        (positive downward) and ``ballast_acceleration_m_s2``.  The
+        comparison uses the time span common to both; the simulated
+        histories are interpolated to the measured times.
+    wheel_times_s : array, optional
+        Times of the wheels over the sleeper (s); default: the peaks of the
+        simulated ``rail_seat_load_N`` (or of the measured one).
+    lowpass_hz : float, None or "auto"
+        Low-pass applied to the measured acceleration before its peaks are
+        taken; "auto" uses the simulated acceleration's ``lowpass_hz``
+        attribute so both pass the same band.
+
+    Returns
+    -------
+    dict (displacements in mm, accelerations in g, differences in %):
+    ``peak_displacement_measured_mm``, ``peak_displacement_simulated_mm``,
+    ``peak_displacement_error_mm``, ``peak_displacement_error_pct``,
+    ``displacement_rmse_mm``, ``acceleration_peaks_measured_g`` and
+    ``..._simulated_g`` (one per wheel), ``acceleration_peak_diff_pct``
+    (per wheel, (sim - test) / test), its ``_min``, ``_max`` and ``_mean``
+    of the absolute values (the paper: 2.7 %, 8.0 %, 4.65 %), the ranges
+    ``acceleration_measured_range_g`` / ``acceleration_simulated_range_g``,
+    ``n_wheels`` and the compared window ``t_start_s``, ``t_end_s``.
+    """
+    tm = _times(measured)
+    ts = _times(simulated)
+    if tm.size < 2 or ts.size < 2:
+        raise InputError("need at least two samples in both histories", key="time")
+    t0 = max(tm[0], ts[0])
+    t1 = min(tm[-1], ts[-1])
+    if not t1 > t0:
+        raise InputError(f"measured ({tm[0]:.3f}-{tm[-1]:.3f} s) and simulated "
+                         f"({ts[0]:.3f}-{ts[-1]:.3f} s) histories do not overlap", key="time")
+    win = (tm >= t0) & (tm <= t1)
+    out: dict = {"t_start_s": float(t0), "t_end_s": float(t1)}
+
+    dm, dsim = _get(measured, "sleeper_displacement_m"), _get(simulated, "sleeper_displacement_m")
+    if dm is not None and dsim is not None:
+        dmw = np.asarray(dm, dtype=float)[win]
+        dsw = np.interp(tm[win], ts, np.asarray(dsim, dtype=float))
+        ok = np.isfinite(dmw)
+        if np.any(ok):
+            pm, ps = float(np.max(dmw[ok])), float(np.max(dsw[ok]))
+            out.update({
+                "peak_displacement_measured_mm": 1e3 * pm,
+                "peak_displacement_simulated_mm": 1e3 * ps,
+                "peak_displacement_error_mm": 1e3 * (ps - pm),
+                "peak_displacement_error_pct": 100.0 * (ps - pm) / pm if pm != 0 else math.nan,
+                "displacement_rmse_mm": 1e3 * float(np.sqrt(np.mean((dsw[ok] - dmw[ok]) ** 2))),
+            })
+
+    am, asim = _get(measured, "ballast_acceleration_m_s2"), _get(simulated, "ballast_acceleration_m_s2")
+    if am is not None and asim is not None:
+        if lowpass_hz == "auto":
+            lowpass_hz = None
+            if isinstance(simulated, xr.Dataset):
+                lp = simulated["ballast_acceleration_m_s2"].attrs.get("lowpass_hz")
+                lowpass_hz = None if lp is None or not np.isfinite(lp) else float(lp)
+        amw_full = np.asarray(am, dtype=float)
+        finite = np.isfinite(amw_full)
+        amw_full = np.where(finite, amw_full, 0.0)
+        amw_full = _lowpass(tm, amw_full - np.median(amw_full[finite]) if np.any(finite)
+                            else amw_full, lowpass_hz)
+        wt = wheel_times_s
+        if wt is None:
+            for src in (simulated, measured):
+                load = _get(src, "rail_seat_load_N")
+                if load is not None:
+                    wt = wheel_times_from_load(_times(src), load)
+                    break
+        if wt is None:
+            raise InputError("no wheel times and no rail_seat_load_N to find them", key="wheel_times_s")
+        wt = np.asarray(wt, dtype=float)
+        wt = wt[(wt >= t0) & (wt <= t1)]
+        sm = (ts >= t0) & (ts <= t1)
+        pk_m = _per_wheel_peaks(tm[win], amw_full[win], wt)
+        pk_s = _per_wheel_peaks(ts[sm], np.asarray(asim, dtype=float)[sm], wt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            diff = 100.0 * (pk_s - pk_m) / pk_m
+        good = np.isfinite(diff)
+        out.update({
+            "n_wheels": int(len(wt)),
+            "wheel_times_s": [float(v) for v in wt],
+            "acceleration_peaks_measured_g": [float(v) for v in pk_m],
+            "acceleration_peaks_simulated_g": [float(v) for v in pk_s],
+            "acceleration_peak_diff_pct": [float(v) for v in diff],
+        })
+        if np.any(good):
+            ad = np.abs(diff[good])
+            out.update({
+                "acceleration_peak_diff_pct_min": float(ad.min()),
+                "acceleration_peak_diff_pct_max": float(ad.max()),
+                "acceleration_peak_diff_pct_mean": float(ad.mean()),
+                "acceleration_measured_range_g": [float(np.nanmin(pk_m)), float(np.nanmax(pk_m))],
+                "acceleration_simulated_range_g": [float(np.nanmin(pk_s)), float(np.nanmax(pk_s))],
+            })
+    return out
+
+
+def format_comparison(c: dict) -> str:
+    """The comparison as the paper words it (a few lines of text)."""
+    lines = []
+    if "peak_displacement_measured_mm" in c:
+        lines.append(f"sleeper displacement: peak test {c['peak_displacement_measured_mm']:.3f} mm, "
+                     f"simulation {c['peak_displacement_simulated_mm']:.3f} mm "
+                     f"({c['peak_displacement_error_pct']:+.1f} %), RMSE "
+                     f"{c['displacement_rmse_mm']:.3f} mm")
+    if "acceleration_measured_range_g" in c:
+        m, s = c["acceleration_measured_range_g"], c["acceleration_simulated_range_g"]
+        lines.append(f"ballast acceleration over {c['n_wheels']} wheels: test {m[0]:.2f}-{m[1]:.2f} g, "
+                     f"simulation {s[0]:.2f}-{s[1]:.2f} g; difference "
+                     f"{c['acceleration_peak_diff_pct_min']:.1f}-{c['acceleration_peak_diff_pct_max']:.1f} %, "
+                     f"mean {c['acceleration_peak_diff_pct_mean']:.2f} %")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------ campaign side
+
+def _pick_channel(sensors, quantity, sleeper, side=None, want_depth=False):
+    sel = sensors[(sensors["quantity"].astype(str) == quantity)
+                  & (sensors["sleeper"].astype(str) == str(sleeper))]
+    if "status" in sel:
+        ok = sel[sel["status"].astype(str) == "ok"]
+        if len(ok):
+            sel = ok
+    if side is not None and "side" in sel:
+        s2 = sel[sel["side"].astype(str) == side]
+        if len(s2):
+            sel = s2
+    if want_depth and "depth_m" in sel:
+        d2 = sel[np.isfinite(sel["depth_m"].astype(float))]
+        if len(d2):
+            sel = d2
+    return None if len(sel) == 0 else str(sel.index[0])
+
+
+def passage_histories(tree, sleeper, passage, *, side=None) -> dict:
+    """The rail-seat load and the measured responses of one sleeper during
+    one passage, from a canonical campaign (``data_schema`` tree).
+
+    Returns ``{"load_time_s", "load_N", "measured" (xarray.Dataset with
+    time, sleeper_displacement_m, ballast_acceleration_m_s2,
+    rail_seat_load_N where present), "wheel_times_s", "accelerometer_depth_m"
+    (NaN if unknown), "channels"}``; all times are seconds since the passage
+    window's start ``t_start_s``.
+    """
+    import data_schema
+
+    sensors = data_schema.sensors_frame(tree)
+    passages = data_schema.passages_frame(tree)
+    passage = str(passage)
+    if passage not in passages.index:
+        known = ", ".join(map(str, passages.index[:10])) or "none"
+        raise InputError(f"no passage {passage!r} in the campaign (known: {known})", key="passage")
+    t_start = float(passages.loc[passage, "t_start_s"])
+    t_end = float(passages.loc[passage, "t_end_s"])
+    ch_load = _pick_channel(sensors, "rail_seat_load", sleeper, side)
+    if ch_load is None:
+        raise InputError(f"no rail_seat_load channel on sleeper {sleeper!r}", key="sleeper")
+    ch_disp = _pick_channel(sensors, "displacement", sleeper, side)
+    ch_acc = _pick_channel(sensors, "acceleration", sleeper, side, want_depth=True)
+
+    def window(ch):
+        da = data_schema.signal(tree, ch)
+        t = np.asarray(da["time"].values, dtype=float)
+        m = (t >= t_start) & (t <= t_end)
+        if not np.any(m):
+            raise InputError(f"no samples in passage {passage} ({t_start:.2f}-{t_end:.2f} s)",
+                             channel=ch)
+        return t[m] - t_start, np.asarray(da.values[m], dtype=float)
+
+    tl, pl = window(ch_load)
+    good = np.isfinite(pl)
+    if good.sum() < 2:
+        raise InputError("rail-seat load is missing during the passage", channel=ch_load)
+    tl, pl = tl[good], pl[good]
+    meas = xr.Dataset(coords={"time": ("time", tl, {"units": "s"})})
+    meas["rail_seat_load_N"] = ("time", pl, {"units": "N"})
+    if ch_disp is not None:
+        td, vd = window(ch_disp)
+        # baseline: the displacement before the first wheel arrives
+        base = np.nanmedian(vd[: max(1, len(vd) // 20)])
+        meas["sleeper_displacement_m"] = ("time", np.interp(tl, td, vd - base), {"units": "m"})
+    depth = math.nan
+    if ch_acc is not None:
+        ta, va = window(ch_acc)
+        acc = xr.Dataset(coords={"time": ("time", ta, {"units": "s"})})
+        acc["ballast_acceleration_m_s2"] = ("time", va, {"units": "m s-2"})
+        meas = meas.merge(acc, join="outer") if not np.array_equal(ta, tl) else meas.assign(
+            ballast_acceleration_m_s2=("time", va, {"units": "m s-2"}))
+        if "depth_m" in sensors:
+            depth = float(sensors.loc[ch_acc, "depth_m"])
+    wheel_times = None
+    if "passages" in getattr(tree, "children", {}):
+        ds = tree["passages"].ds
+        if "axle_time_s" in ds:
+            da = ds["axle_time_s"].sel(passage=passage)
+            lab_dim = [d for d in da.dims if d != "axle"]
+            if lab_dim:
+                labels = [str(v) for v in da[lab_dim[0]].values]
+                if str(sleeper) in labels:
+                    wt = np.asarray(da.isel({lab_dim[0]: labels.index(str(sleeper))}).values, float)
+                    wheel_times = np.sort(wt[np.isfinite(wt)]) - t_start
+    if wheel_times is None:
+        wheel_times = wheel_times_from_load(tl, pl)
+    return {"load_time_s": tl, "load_N": pl, "measured": meas, "wheel_times_s": wheel_times,
+            "accelerometer_depth_m": depth,
+            "channels": {"rail_seat_load": ch_load, "displacement": ch_disp, "acceleration": ch_acc}}

@@ -1,0 +1,146 @@
+"""The loop's machinery on campaigns made with its own forward model: effects
+recovered at the right place with the right size, nothing found in pure
+noise, the statistics behind the selection, the JSON contract and the CLI."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from loadshare.consist import Vehicle, axle_layout
+from loadshare.errors import InputError
+from loadshare.loop import LoopSettings, run_loop, write_json
+from loadshare.loop.data import LoopData, layout_passage, paper_channels
+from loadshare.loop.effects import ChannelGain, TimeOffset, VoidedSleeper
+from loadshare.loop.model import LoopModel
+from loadshare.loop.selection import bic, integrated_time
+from loadshare.loop.track import track_bending_stiffness
+
+DF4 = Vehicle("DF4", (0, 1.8, 3.6, 11.9, 13.7, 15.5), 225.6e3, 2.5, 20.5)
+C70E = Vehicle("C70E", (0, 1.83, 9.21, 11.04), 225.6e3, 1.468, 13.976)
+K0, KPAD, C0 = 6.0e7, 4.0e8, 6.0e4
+NOISE = 2e-6
+
+
+def campaign(effects=(), params=(), n_passages=4, seed=0, noise=NOISE):
+    """A small campaign simulated by the loop's own model (+ white noise)."""
+    rng = np.random.default_rng(seed)
+    lay = axle_layout(["DF4", "C70E", "C70E"], {"DF4": DF4, "C70E": C70E})
+    ch = paper_channels()
+    for c in ch:
+        c.stream = "modA" if int(c.sleeper) <= 4 else "modB"
+    rate = 100.0
+    ps = []
+    for i in range(n_passages):
+        v = 12.5 + rng.uniform(-1, 1)
+        d = 1 if i % 2 == 0 else -1
+        off = lay.relative_to_first_axle()
+        t0 = 200.0 * i + 20.0
+        t = np.arange(t0 - 2.0, t0 + off[-1] / v + 2.0, 1 / rate)
+        load = lay.load_N * (1.0 if i % 3 else 0.35)
+        load[:6] = 225.6e3
+        p = layout_passage(f"run{i + 1:02d}", t, off, load, d, v, t0, len(ch), lay.vehicle_index)
+        p.files = [f"run{i + 1:02d}_{c.stream}" for c in ch]
+        ps.append(p)
+    data = LoopData(ch, ps, [str(k) for k in range(1, 8)], -0.6 * np.arange(7), 0.6,
+                    track_bending_stiffness("CHN60N"), rate)
+    m = LoopModel(data)
+    theta = np.r_[np.log(K0), np.log(KPAD), C0, np.asarray(params, float)]
+    Y = m.predict(theta, list(effects), ps)
+    for p, y in zip(ps, Y):
+        p.y = y + 1e-4 + noise * rng.standard_normal(y.shape)
+    return data
+
+
+@pytest.fixture(scope="module")
+def clean_result():
+    return run_loop(campaign(seed=3))
+
+
+def test_nothing_is_found_in_a_clean_campaign(clean_result):
+    r = clean_result
+    assert r.steps == []
+    assert r.to_json()["accepted"] == []
+    assert r.rmse_after_mm == pytest.approx(r.noise_floor_m * 1e3, rel=0.15)
+    assert r.to_json()["unexplained"] == []
+    j = r.to_json()
+    assert j["baseline"]["k_kN_per_mm"] == pytest.approx(K0 * 1e-6, rel=0.02)
+
+
+def test_voided_sleeper_is_named_with_its_gap():
+    r = run_loop(campaign([VoidedSleeper("4")], [0.45e-3], seed=1))
+    j = r.to_json()
+    assert [a["effect"] for a in j["accepted"]] == ["voided_sleeper"]
+    a = j["accepted"][0]
+    assert a["where"] == {"sleeper": "4"}
+    assert a["params"]["gap_mm"] == pytest.approx(0.45, rel=0.03)
+    lo, hi = a["interval_95"]["gap_mm"]
+    assert lo <= a["params"]["gap_mm"] <= hi
+    assert j["rmse_after_mm"] < 1.2 * j["noise_floor_mm"] < j["rmse_before_mm"]
+    assert a["delta_bic"] < -10
+    # the voided sleeper carries less than its displacement says
+    sh = j["sharing"]["single_axle"]["by_sleeper"]["4"]
+    assert sh["corrected_pct"][2] < sh["displacement_pct"][2]
+
+
+def test_gain_and_clock_offset_together():
+    r = run_loop(campaign([ChannelGain("SDC2"), TimeOffset(stream="modB")], [0.08, 0.006], seed=2))
+    found = {(a["effect"], tuple(a["where"].items())): a["params"] for a in r.to_json()["accepted"]}
+    assert set(found) == {("channel_gain", (("channel", "SDC2"),)), ("time_offset", (("stream", "modB"),))}
+    assert found[("channel_gain", (("channel", "SDC2"),))]["gain"] == pytest.approx(1.08, abs=0.004)
+    assert found[("time_offset", (("stream", "modB"),))]["offset_ms"] == pytest.approx(6.0, abs=0.2)
+
+
+def test_integrated_time_of_an_ar1_series():
+    rng = np.random.default_rng(0)
+    phi = 0.8
+    e = rng.standard_normal(200_000)
+    x = np.empty_like(e)
+    x[0] = e[0]
+    for i in range(1, x.size):
+        x[i] = phi * x[i - 1] + e[i]
+    # (1 + phi) / (1 - phi) = 9; the sum stops where rho < 0.05 (phi^14), i.e. 8.6
+    assert integrated_time(x, floor=0.05) == pytest.approx(1 + 2 * sum(phi**k for k in range(1, 14)), rel=0.05)
+    assert integrated_time(e) == pytest.approx(1.0, abs=0.05)
+
+
+def test_bic_counts_independent_samples():
+    # same fit, ten times the correlation length: ten times less evidence
+    d1 = bic(0.9, 10000, 3, 1.0) - bic(1.0, 10000, 2, 1.0)
+    d10 = bic(0.9, 10000, 3, 10.0) - bic(1.0, 10000, 2, 10.0)
+    assert d1 < d10 < 0
+    assert d1 == pytest.approx(10000 * np.log(0.9) + np.log(10000))
+
+
+def test_json_contract_and_atomic_write(clean_result, tmp_path):
+    out = tmp_path / "loop.json"
+    write_json(clean_result.to_json(), out)
+    j = json.loads(out.read_text())
+    for key in ("rmse_before_mm", "rmse_after_mm", "noise_floor_mm", "accepted", "unexplained"):
+        assert key in j
+    assert not list(tmp_path.glob("*.tmp-*"))
+
+
+def test_html_report_embeds_figures(clean_result, tmp_path):
+    from loadshare.loop.report import write_html
+
+    p = write_html(clean_result, tmp_path / "loop.html")
+    text = p.read_text()
+    assert text.count("data:image/png;base64,") >= 4
+    assert "Verdict" in text
+
+
+def test_bad_input():
+    with pytest.raises(InputError):
+        run_loop(campaign(n_passages=1))
+    with pytest.raises(InputError):
+        LoopSettings().__class__  # settings exist
+        run_loop(campaign(n_passages=2), no_such_setting=1)
+
+
+def test_cli_reports_a_missing_file(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "loadshare", "loop", str(tmp_path / "none.nc")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "error" in r.stderr
