@@ -58,6 +58,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH_DIR = ROOT / ".bench"
+if str(ROOT) not in sys.path:       # run as a script from anywhere
+    sys.path.insert(0, str(ROOT))
 
 # --- the scenario ----------------------------------------------------------
 D = 2.5e-3            # m
@@ -269,17 +271,16 @@ def _rss_bytes() -> int:
         return 0
 
 
-def run_dem_core(pos, lo, hi, steps: int, threads: int, *, warmup: int = 200,
-                 profile: bool = False) -> dict:
+def run_dem_core(pos, lo, hi, steps: int, threads: int, *, warmup: int = 200) -> dict:
     import numba
 
     numba.set_num_threads(threads)
     rss0 = _rss_bytes()
     sim = build_dem_core(pos, lo, hi)
     _sim_set_skin(sim)
-    sim.run(time=warmup * DT, dt=DT, progress=False)
+    sim.run(steps=warmup, dt=DT)
     t0 = time.perf_counter()
-    sim.run(time=steps * DT, dt=DT, progress=False)
+    sim.run(steps=steps, dt=DT)
     wall = time.perf_counter() - t0
     rss1 = _rss_bytes()
     n = len(pos)
@@ -289,9 +290,60 @@ def run_dem_core(pos, lo, hi, steps: int, threads: int, *, warmup: int = 200,
            "sphere_steps_per_s": n * steps / wall,
            "state_bytes_per_particle": state_bytes / n,
            "rss_growth_bytes_per_particle": max(0, rss1 - rss0) / n}
-    if hasattr(sim, "timings") and profile:
-        res["timings"] = dict(sim.timings())
     return res
+
+
+def profile_dem_core(pos, lo, hi, threads: int, reps: int = 200) -> dict:
+    """Seconds per call of each phase of dem_core's step, timed by calling
+    its kernels one by one on the settled state (uses the package's
+    internal kernels and state tuples; for diagnosis only)."""
+    import numba
+    from dem_core.contact import pair_forces, sphere_forces
+    from dem_core.integrate import kick_drift_spheres, kick_spheres
+    from dem_core.stepper import boundary_reactions, rebuild
+
+    numba.set_num_threads(threads)
+    sim = build_dem_core(pos, lo, hi)
+    _sim_set_skin(sim)
+    sim.run(steps=200, dt=DT)
+    rb0, st0 = sim.n_rebuilds, sim.step_count
+    t0 = time.perf_counter()
+    sim.run(steps=reps, dt=DT)
+    step = (time.perf_counter() - t0) / reps
+    rebuild_every = reps / max(1, sim.n_rebuilds - rb0)
+    S, C, B, NB = sim._tuples()
+    x, v, w, f, t, fd, td, r, mat, me, inv_m, inv_i, body, x_ref, eacc = S
+    (btype, bpar, bvel, bmat, bmode, bmass, bweight, btrack, bforce, bwork, bext,
+     whist, wforce, wfn) = B
+    nb_start, nb_j, hist, pf, pti, ptj, pfn, tr_start, tr_k = NB
+
+    def timed(fn, k):
+        fn()
+        t1 = time.perf_counter()
+        for _ in range(k):
+            fn()
+        return (time.perf_counter() - t1) / k
+
+    out = {"step_s": step, "steps_between_rebuilds": rebuild_every,
+           "list_pairs_per_sphere": len(nb_j) / len(r),
+           "contacts_per_sphere": 2 * float(np.count_nonzero(pfn)) / len(r)}
+    out["pair_forces_s"] = timed(lambda: pair_forces(x, v, w, r, mat, me, sim.table, nb_start,
+                                                     nb_j, hist, pf, pti, ptj, pfn, eacc, 0.0), reps)
+    out["sphere_forces_walls_gather_s"] = timed(lambda: sphere_forces(
+        x, v, w, r, mat, me, body, sim.table, sim.gravity, nb_start, pf, pti, ptj, tr_start,
+        tr_k, btype, bpar, bvel, bmat, whist, wforce, wfn, f, t, fd, td, sim.local_damping,
+        eacc, 0.0), reps)
+    react = np.zeros((len(btype), 3))
+    out["boundary_reactions_s"] = timed(lambda: boundary_reactions(wforce, btrack, react), reps)
+    zero_f = np.zeros_like(f)
+    out["integration_s"] = timed(lambda: (kick_drift_spheres(x, v * 0, w * 0, zero_f, zero_f,
+                                                             zero_f, zero_f, inv_m, inv_i, body,
+                                                             x_ref, 0.0),
+                                          kick_spheres(v, w, zero_f, zero_f, zero_f, zero_f,
+                                                       inv_m, inv_i, body, 0.0)), reps)
+    out["neighbor_rebuild_s"] = timed(lambda: rebuild(S, NB, sim._skin(), sim.lo, sim.hi), 3)
+    out["rebuild_per_step_s"] = out["neighbor_rebuild_s"] / rebuild_every
+    return out
 
 
 def _dem_positions_velocities(sim):
@@ -333,7 +385,7 @@ def settled_packing(n: int, settle_with: str, lig_exe: str | None) -> dict:
             if sim is None:
                 sim = build_dem_core(pos, lo, hi)
                 _sim_set_skin(sim)
-            sim.run(time=SETTLE_CHUNK * DT, dt=DT, progress=False)
+            sim.run(steps=SETTLE_CHUNK, dt=DT)
             out = _dem_positions_velocities(sim)
         pos, vel = out["positions"], out["velocities"]
         done += SETTLE_CHUNK
@@ -368,6 +420,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-install", action="store_true", help="do not apt-get install LIGGGHTS")
     ap.add_argument("--profile", action="store_true", help="print dem_core phase timings")
     ap.add_argument("--json", type=str, default=None, help="write the results here")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="time each case this many times and keep the fastest (shared machines)")
     args = ap.parse_args(argv)
 
     sizes = [10_000, 50_000] if args.full else [10_000]
@@ -383,23 +437,31 @@ def main(argv=None) -> int:
     for n in sizes:
         pack = settled_packing(n, args.settle_with, lig)
         pos, lo, hi = pack["positions"], pack["lo"], pack["hi"]
-        print(f"\nN = {n}, {steps} steps of dt = {DT:g} s from the settled state", flush=True)
+        print(f"\nN = {n}, {steps} steps of dt = {DT:g} s from the settled state "
+              f"(load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)", flush=True)
         row = {"n": n, "steps": steps}
         for t in threads:
             if lig:
-                r = run_liggghts(lig, pos, lo, hi, steps, t)
+                r = max((run_liggghts(lig, pos, lo, hi, steps, t) for _ in range(args.repeat)),
+                        key=lambda d: d["sphere_steps_per_s"])
                 row[f"liggghts_{t}"] = r["sphere_steps_per_s"]
                 print(f"  LIGGGHTS  {t} rank{'s' if t > 1 else ' '}  : "
                       f"{r['sphere_steps_per_s']:.3e} sphere-steps/s  ({r['loop_s']:.2f} s)", flush=True)
             if not args.no_dem_core:
-                r = run_dem_core(pos, lo, hi, steps, t, profile=args.profile)
+                r = max((run_dem_core(pos, lo, hi, steps, t) for _ in range(args.repeat)),
+                        key=lambda d: d["sphere_steps_per_s"])
                 row[f"dem_core_{t}"] = r["sphere_steps_per_s"]
                 row["dem_core_state_bytes_per_particle"] = r["state_bytes_per_particle"]
                 row["dem_core_rss_bytes_per_particle"] = r["rss_growth_bytes_per_particle"]
                 print(f"  dem_core  {t} thread{'s' if t > 1 else ' '}: "
                       f"{r['sphere_steps_per_s']:.3e} sphere-steps/s  ({r['loop_s']:.2f} s)", flush=True)
-                if "timings" in r:
-                    print("    phases: " + ", ".join(f"{k} {v:.3g}" for k, v in r["timings"].items()))
+        if args.profile and not args.no_dem_core:
+            for t in threads:
+                prof = profile_dem_core(pos, lo, hi, t)
+                row[f"dem_core_profile_{t}"] = prof
+                print(f"  dem_core profile, {t} thread{'s' if t > 1 else ''} (per step unless noted):")
+                for k, val in prof.items():
+                    print(f"    {k:32s} {val:.4g}")
         for t in threads:
             if f"liggghts_{t}" in row and f"dem_core_{t}" in row:
                 row[f"ratio_{t}"] = row[f"dem_core_{t}"] / row[f"liggghts_{t}"]

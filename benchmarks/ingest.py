@@ -130,6 +130,14 @@ def _csv_files(folder):
     return sorted((folder / "data").glob("*.csv"))
 
 
+def _warm_up(tmp: Path, ingest_campaign):
+    (tmp / "data").mkdir()
+    (tmp / "campaign.toml").write_text(TOML)
+    (tmp / "sensors.csv").write_text("channel,quantity,unit,sleeper,x_m,y_m,side\nA,displacement,mm,1,0,0,C\n")
+    (tmp / "data" / "a.csv").write_text("time_s,A\n" + "".join(f"{i / 1000},{i % 7}\n" for i in range(100)))
+    ingest_campaign(tmp, tmp / "a.nc", progress=False)
+
+
 def _header(path):
     with open(path) as fh:
         fh.readline()
@@ -142,12 +150,17 @@ def _child(mode, folder: Path, out: Path):
 
     files = _csv_files(folder)
     nbytes = sum(p.stat().st_size for p in files)
-    if mode == "ingest":  # imports are not throughput: load them before the clock starts
+    if mode == "ingest":
+        # imports and the one-time loading of compiled kernels are not
+        # throughput: a tiny campaign is ingested before the clock starts
+        import tempfile
         import warnings
 
         from loadshare.ingest import ingest_campaign
 
         warnings.simplefilter("ignore")
+        with tempfile.TemporaryDirectory() as tmp:
+            _warm_up(Path(tmp), ingest_campaign)
     ru = resource.getrusage(resource.RUSAGE_SELF)
     cpu0 = ru.ru_utime + ru.ru_stime
     t0 = time.perf_counter()

@@ -42,6 +42,9 @@ def open_campaign(path, chunks=None) -> xr.DataTree:
 def _temporary_beside(path: Path) -> Path:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".tmp-")
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # the mode a new file gets, not mkstemp's private one
     return Path(tmp)
 
 

@@ -148,7 +148,7 @@ def _check_time(name, t, out):
         prev = v[-1]
 
 
-def _check_signals(tree, sensors, out):
+def _check_signals(tree, sensors, out, deep=True):
     if SIGNALS not in tree.children:
         out.append(Problem(f"/{SIGNALS}", "group missing"))
         return
@@ -169,7 +169,8 @@ def _check_signals(tree, sensors, out):
             out.append(Problem(f"{where}/time", "units must be 'seconds since <start_time>'"))
         if t.attrs.get("standard_name") != "time":
             out.append(Problem(f"{where}/time", "standard_name must be 'time'"))
-        _check_time(where, t, out)
+        if deep:
+            _check_time(where, t, out)
         rate = node.attrs.get("sample_rate_hz")
         try:
             rate_ok = float(rate) > 0
@@ -282,7 +283,7 @@ def _check_table(tree, group, names, out):
     return ds if _check_vars(ds, group, names, out) else None
 
 
-def validate(tree: xr.DataTree) -> list[Problem]:
+def validate(tree: xr.DataTree, deep: bool = True) -> list[Problem]:
     """Every way in which ``tree`` departs from the campaign layout.
 
     An empty list means the campaign is valid.  Checked: root attributes,
@@ -290,11 +291,13 @@ def validate(tree: xr.DataTree) -> list[Problem]:
     every signal its sensor, with the same units), strictly increasing float
     time per stream, vehicle tables, passages (window, direction, consist
     naming known vehicles), provenance hashes and quality findings.
+    ``deep=False`` skips the one check that reads whole arrays (time strictly
+    increasing), for a quick look at a large campaign.
     """
     out: list[Problem] = []
     _check_root(tree, out)
     sensors = _check_sensors(tree, out)
-    _check_signals(tree, sensors, out)
+    _check_signals(tree, sensors, out, deep)
     vehicles = _check_vehicles(tree, out)
     if PASSAGES in tree.children:
         out.extend(validate_passages(tree[PASSAGES].ds, vehicles))

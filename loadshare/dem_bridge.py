@@ -640,22 +640,30 @@ def passage_histories(tree, sleeper, passage, *, side=None) -> dict:
     if good.sum() < 2:
         raise InputError("rail-seat load is missing during the passage", channel=ch_load)
     tl, pl = tl[good], pl[good]
-    meas = xr.Dataset(coords={"time": ("time", tl, {"units": "s"})})
-    meas["rail_seat_load_N"] = ("time", pl, {"units": "N"})
+    series = {"rail_seat_load_N": (tl, pl)}
     if ch_disp is not None:
         td, vd = window(ch_disp)
         # baseline: the displacement before the first wheel arrives
-        base = np.nanmedian(vd[: max(1, len(vd) // 20)])
-        meas["sleeper_displacement_m"] = ("time", np.interp(tl, td, vd - base), {"units": "m"})
+        ok = np.isfinite(vd)
+        base = np.nanmedian(vd[ok][: max(1, ok.sum() // 20)]) if ok.any() else 0.0
+        series["sleeper_displacement_m"] = (td, vd - base)
     depth = math.nan
     if ch_acc is not None:
-        ta, va = window(ch_acc)
-        acc = xr.Dataset(coords={"time": ("time", ta, {"units": "s"})})
-        acc["ballast_acceleration_m_s2"] = ("time", va, {"units": "m s-2"})
-        meas = meas.merge(acc, join="outer") if not np.array_equal(ta, tl) else meas.assign(
-            ballast_acceleration_m_s2=("time", va, {"units": "m s-2"}))
+        series["ballast_acceleration_m_s2"] = window(ch_acc)
         if "depth_m" in sensors:
             depth = float(sensors.loc[ch_acc, "depth_m"])
+    # one time base: the finest of the channels (acceleration is usually
+    # logged fastest); the others are interpolated onto it
+    base_t = min((v[0] for v in series.values()), key=lambda a: float(np.median(np.diff(a)))
+                 if len(a) > 1 else np.inf)
+    meas = xr.Dataset(coords={"time": ("time", base_t, {"units": "s"})})
+    units = {"rail_seat_load_N": "N", "sleeper_displacement_m": "m",
+             "ballast_acceleration_m_s2": "m s-2"}
+    for name, (tt, vv) in series.items():
+        ok = np.isfinite(vv)
+        vals = np.interp(base_t, tt[ok], vv[ok], left=np.nan, right=np.nan) if ok.sum() > 1 \
+            else np.full(base_t.shape, np.nan)
+        meas[name] = ("time", vals, {"units": units[name]})
     wheel_times = None
     if "passages" in getattr(tree, "children", {}):
         ds = tree["passages"].ds

@@ -50,7 +50,6 @@ from .consist import axle_layout
 from .errors import DataQualityWarning, InputError
 from .manifest import Manifest, read_manifest
 from .readers import read_log
-from .readers.kernels import nan_stats
 
 CHUNK_SAMPLES = 1 << 18
 GAP_S = 0.1
@@ -317,7 +316,13 @@ class _Stats:
     def add(self, x, a):
         if x.size == 0:
             return
-        k, lo, hi = nan_stats(x)
+        lo, hi = float(x.min()), float(x.max())  # NaN if any sample is missing
+        if lo == lo and hi == hi:
+            k = 0
+        else:
+            k = int(np.count_nonzero(np.isnan(x)))
+            lo = float(np.fmin.reduce(x)) if k < x.size else math.inf
+            hi = float(np.fmax.reduce(x)) if k < x.size else -math.inf
         self.n_nan += k
         self.lo = min(self.lo, lo)
         self.hi = max(self.hi, hi)
@@ -455,6 +460,10 @@ def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, 
     """
     folder = Path(folder)
     output = Path(output)
+    if not gap_s > 0:
+        raise InputError(f"gap length {gap_s} s must be positive", key="--gap-s")
+    if int(chunk_samples) < 1:
+        raise InputError(f"chunk length {chunk_samples} must be at least one sample", key="--chunk-samples")
     manifest = read_manifest(folder)
     if not output.parent.is_dir():
         raise InputError("output folder does not exist", file=output.parent)
@@ -463,10 +472,7 @@ def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, 
                                                           ("campaign.toml", "sensors.csv", "passages.csv")}:
         raise InputError("output would overwrite an input file", file=output)
     opts = {} if block_bytes is None else {"block_bytes": int(block_bytes)}
-    logs = []
-    for p in manifest.files:
-        log = read_log(p, **({} if p.suffix.lower() == ".tdms" else opts)) if opts else read_log(p)
-        logs.append(log)
+    logs = [read_log(p, **(opts if p.suffix.lower() != ".tdms" else {})) for p in manifest.files]
     streams, findings = plan_streams(manifest, logs)
     prog = Progress(sum(log.size_bytes for log in logs), enabled=progress)
     now = datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
@@ -474,6 +480,9 @@ def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, 
     fd, tmp_name = tempfile.mkstemp(dir=output.parent, prefix=output.name + ".tmp-")
     os.close(fd)
     tmp = Path(tmp_name)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # the file a user gets, not mkstemp's private mode
     root = None
     try:
         root = netCDF4.Dataset(tmp, "w", format="NETCDF4")
@@ -526,7 +535,7 @@ def _append_tables(tmp, manifest: Manifest, logs, streams, stats, findings):
             warnings.warn(f"channel {s.channel}: dead transducer ({why}); kept with status = dead",
                           DataQualityWarning, stacklevel=3)
             findings.append(dict(channel=s.channel, stream=stream_of[s.channel], kind="dead", detail=why))
-        if info["gaps"]:
+        if info["gaps"] and not info["all_nan"]:  # an all-missing channel is reported as dead
             longest = max(g[1] - g[0] for g in info["gaps"])
             warnings.warn(f"channel {s.channel}: {len(info['gaps'])} gap(s) of missing samples, the longest "
                           f"{longest:.3g} s; kept as missing", DataQualityWarning, stacklevel=3)

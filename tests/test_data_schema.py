@@ -69,6 +69,8 @@ def test_every_problem_is_reported_at_once():
                 "/passages/consist[A]: names unknown vehicle 'X9'"]
     for e in expected:
         assert any(p.startswith(e) for p in problems), (e, problems)
+    quick = [str(p) for p in data_schema.validate(tree, deep=False)]
+    assert not any("strictly increasing" in p for p in quick) and len(quick) == len(problems) - 1
 
 
 def test_sensor_without_signal_and_signal_without_sensor():

@@ -180,3 +180,113 @@ def test_snapshot_bad_input():
                 force=np.zeros((1, 3)))
     with pytest.raises(DemInputError):
         output.SnapshotRecorder(("temperature",))
+
+
+# --- with a running simulation ---------------------------------------------
+
+def _box_sim(with_sleeper=True):
+    import dem_core as dc
+
+    sim = dc.Simulation((0, 0, 0), (0.06, 0.06, 0.1), gravity=(0, 0, -9.81), seed=3)
+    sand = sim.add_material("sand", 2650.0)
+    sim.set_contact(sand, sand, dc.ContactLaw(kn=2e5, ks=1.5e5, mu=0.65, beta_n=0.2,
+                                              beta_s=0.2, mu_r=0.05))
+    rng = np.random.default_rng(0)
+    g = np.stack(np.meshgrid(np.arange(4), np.arange(4), np.arange(4), indexing="ij"),
+                 -1).reshape(-1, 3)
+    x = (g + 0.5) * 0.0105 + rng.uniform(-1e-3, 1e-3, g.shape)
+    sim.add_spheres(x, np.full(len(x), 0.005), material=sand)
+    for p, n in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0), (1, 0, 0)), ((0, 0, 0), (0, 1, 0)),
+                 ((0.042, 0, 0), (-1, 0, 0)), ((0, 0.042, 0), (0, -1, 0))):
+        sim.add_wall(dc.PlaneWall(p, n, material=sand))
+    if with_sleeper:
+        sim.add_sleeper(dc.BoxSleeper((0.021, 0.021, 0.055), (0.02, 0.02, 0.004), sand,
+                                      mass=0.05, force=[[0.0, 0.0], [0.01, -0.5]]))
+    return sim
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    import numba
+
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(n)
+
+
+def _same(a, b):
+    sa, sb = a.state_arrays(), b.state_arrays()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)
+
+
+def test_checkpoint_resume_is_bit_identical(tmp_path, one_thread):
+    dt, total, k = 2e-6, 6000, 2500
+    ref = _box_sim()
+    ref.run(steps=total, dt=dt)
+    assert ref.n_rebuilds > 2 and np.any(ref._nb["pfn"] != 0)    # contacts and rebuilds happened
+    # a run "killed" after step k: only its checkpoint survives
+    first = _box_sim()
+    out = ckpt.run_with_checkpoints(first, k, tmp_path / "run.npz", every=1000, dt=dt)
+    assert out == {"resumed_from": None, "checkpoints": 3}
+    del first
+    second = _box_sim()
+    out = ckpt.run_with_checkpoints(second, total, tmp_path / "run.npz", every=1000, dt=dt)
+    assert out["resumed_from"] == k
+    assert second.step_count == total and second.time == ref.time
+    _same(ref, second)
+    assert second.walls[-1].displacement[2] == ref.walls[-1].displacement[2] != 0
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_checkpoint_refuses_damaged_or_foreign_files(tmp_path, one_thread):
+    sim = _box_sim()
+    sim.run(steps=10, dt=2e-6)
+    p = ckpt.save_checkpoint(sim, tmp_path / "c.npz", extra={"note": "x"})
+    arrays, meta = ckpt.load_checkpoint(p)
+    assert meta["step_count"] == 10 and meta["extra"] == {"note": "x"}
+    raw = bytearray(p.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    (tmp_path / "bad.npz").write_bytes(bytes(raw))
+    with pytest.raises(ckpt.CheckpointError):
+        ckpt.load_checkpoint(tmp_path / "bad.npz")
+    np.savez(tmp_path / "other.npz", a=np.zeros(3))
+    with pytest.raises(ckpt.CheckpointError):
+        ckpt.load_checkpoint(tmp_path / "other.npz")
+    with pytest.raises(ckpt.CheckpointError):
+        ckpt.load_checkpoint(tmp_path / "missing.npz")
+    with pytest.raises(DemInputError):     # a different set-up (no sleeper)
+        ckpt.restore_checkpoint(_box_sim(with_sleeper=False), p)
+
+
+def test_simulation_snapshots_and_vtk(tmp_path, one_thread):
+    sim = _box_sim()
+    rec = output.SnapshotRecorder(("position", "velocity", "force", "angular_velocity"),
+                                  dtype=np.float32)
+    writer = vtk.SimulationVTKWriter(tmp_path / "vtk", "box")
+    sim.add_fix(rec, every=1000)
+    sim.add_fix(writer, every=2000)
+    sim.run(steps=4000, dt=2e-6)
+    ds = output.read_snapshots(rec.save(tmp_path / "s.nc"))
+    assert ds.sizes["time"] == 4 and ds.sizes["particle"] == sim.n_spheres
+    np.testing.assert_allclose(ds["position"].isel(time=-1), sim.positions, rtol=1e-6)
+    np.testing.assert_array_equal(ds["step"], [1000, 2000, 3000, 4000])
+    assert ds["position"].dtype == np.float32
+    # VTK: the last frame holds the current particles, contacts and walls
+    p = read_vtp(tmp_path / "vtk" / "box_particles_000001.vtp")
+    assert p["n_points"] == sim.n_spheres
+    np.testing.assert_array_equal(p["points"], sim.positions)
+    np.testing.assert_array_equal(p["point_data"]["force"], sim.forces)
+    c = read_vtp(tmp_path / "vtk" / "box_contacts_000001.vtp")
+    cc = sim.contacts(include_walls=True)
+    assert c["n_lines"] == len(cc["i"]) > 0
+    np.testing.assert_allclose(c["cell_data"]["fn"], np.linalg.norm(cc["normal_force"], axis=1))
+    w = read_vtp(tmp_path / "vtk" / "box_walls_000001.vtp")
+    assert w["n_polys"] == 5 + 6            # five planes and the sleeper's six faces
+    top = w["points"][-24:, 2].max()        # the sleeper's faces moved with it
+    z_sleeper = sim.walls[-1].position[2] + 0.004
+    assert top == pytest.approx(z_sleeper, abs=1e-12)
+    pvd = ET.parse(tmp_path / "vtk" / "box_particles.pvd").getroot()
+    assert len(pvd.findall("Collection/DataSet")) == 2

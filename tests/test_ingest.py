@@ -160,6 +160,10 @@ def test_dead_gap_and_ignored_channels_are_kept_and_warned(tmp_path):
     i = rows.index(("SDL1", "gap"))
     assert q["t_start_s"].values[i] == pytest.approx(0.3) and q["t_end_s"].values[i] == pytest.approx(0.4995)
     assert data_schema.validate(tree) == []
+    from loadshare.commands.info import summary
+    text = summary(tree)
+    assert "long gaps (1)" in text and "0.300 .. 0.499 s" in text and "400 missing samples" in text
+    assert " dead " in text and "20.00%" in text
 
 
 def test_tdms_with_offset_start_and_two_groups(tmp_path):

@@ -1,5 +1,4 @@
 """Physics of the synthetic track: statics, Winkler limit, Table 1, dynamics."""
-import dataclasses
 
 import numpy as np
 import pytest

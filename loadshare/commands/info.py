@@ -102,7 +102,7 @@ def run(args):
     except data_schema.CampaignFileError as exc:
         raise InputError(str(exc).split(": ", 1)[-1], file=args.file) from None
     try:
-        problems = data_schema.validate(tree)
+        problems = data_schema.validate(tree, deep=False)  # the layout, without reading every sample
         if problems:
             raise InputError(f"is not a valid campaign: {problems[0]}"
                              + (f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""),

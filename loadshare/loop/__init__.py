@@ -40,7 +40,7 @@ class LoopSettings:
     #: passages used to rank the candidates (evenly spread over the campaign)
     screen_passages: int = 4
     bic_threshold: float = 10.0
-    cv_folds: int = 4
+    cv_folds: int = 3
     cv_min_gain: float = 0.005
     #: relative RSS reduction below which a candidate is not worth a joint fit
     min_rss_gain: float = 0.002
@@ -237,6 +237,8 @@ def _screen(model, effects, theta, cand, passages, cache=None):
             if jj <= 0:
                 break
             qn = float(np.clip(qb - _dot(rb, J) / jj, lo[0], hi[0]))
+            if abs(qn - qb) < 1e-3 * cand.scale[0]:
+                break
             qa, ra = qb, rb
             qb, rb = qn, res(qn)
         for q, r in ((qa, ra), (qb, rb)):
@@ -274,14 +276,17 @@ def _local_gain(model, effects, cur, cand, fj, P):
 
 def _intervals(effect, fit, sl, tau, model):
     """95 % intervals of the effect's parameters in report units (delta method)."""
-    if fit.cov is None:
+    if fit.cov is None or fit.free is None:
         return {}
     out = {}
     th = fit.theta
     idx = np.arange(sl.start, sl.stop)
     base = effect.report(th[sl], model)
     for j, gi in enumerate(idx):
-        sd = np.sqrt(max(fit.cov[gi, gi], 0.0) * tau)
+        if gi not in fit.free:
+            continue
+        ii = fit.free.index(gi)
+        sd = np.sqrt(max(fit.cov[ii, ii], 0.0) * tau)
         for sign in (-1, 1):
             q = th[sl].copy()
             q[j] += sign * 1.96 * sd
@@ -341,8 +346,9 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
         joint = []
         for _, cand, f in screened[: st.top_n]:
             effs = effects + [cand]
-            free = list(range(f.theta.size))
-            fj = fit_theta(model, effs, f.theta, free, P, max_nfev=40, want_cov=True)
+            # base and candidate free, accepted effects held (refitted on acceptance)
+            free = list(range(LoopModel.N_BASE)) + list(range(cur.theta.size, f.theta.size))
+            fj = fit_theta(model, effs, f.theta, free, P, max_nfev=30, want_cov=True)
             Rj, _ = model.residuals(fj.theta, effs, P)
             tau = max(tau_c, correlation_length(Rj))
             p_old = LoopModel.N_BASE + sum(e.n_params for e in effects)
@@ -369,6 +375,8 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
                 rejected.append({"effect": cand.name, "where": dict(cand.where), "delta_bic": dB,
                                  "cv_gain": gain, "reason": "cross-validation"})
                 continue
+            if effects:
+                fj = fit_theta(model, effs, fj.theta, list(range(fj.theta.size)), P, max_nfev=30, want_cov=True)
             sl = model.layout(effs)[-1]
             Rn, _ = model.residuals(fj.theta, effs, P)
             Yn = model.predict(fj.theta, effs, P)

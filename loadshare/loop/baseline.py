@@ -86,7 +86,7 @@ def fit_theta(model: LoopModel, effects, theta0, free, passages=None, max_nfev=5
                 cov = None
     else:
         r = fun(np.empty(0))
-    return Fit(list(effects), theta0, _dot(r, r), int(r.size), cov)
+    return Fit(list(effects), theta0, _dot(r, r), int(r.size), cov, [int(i) for i in free])
 
 
 def fit_baseline(model: LoopModel, passages=None) -> Fit:

@@ -31,8 +31,9 @@ channel_gain(channel)        y = g w (calibration factor ``g``, 1 = right).
 time_offset(file)            y(t) = w(t - delta): the file's clock runs
                              ``delta`` [s] ahead of the others.
 lateral_imbalance({})        wheel loads Q_L,R = Q (1 +- e)/2; a rigid
-                             sleeper of length ``L`` on a uniform bed rolls,
-                             y(y_c) = w (1 - 6 e b y_c / L^2) with ``b`` the
+                             sleeper of length ``L`` whose bed reacts at the
+                             centroid of each half (y = +-L/4) rolls,
+                             y(y_c) = w (1 - 8 e b y_c / L^2) with ``b`` the
                              rail-seat spacing and ``y_c`` the transducer's
                              lateral position (negative on the left).
 """
@@ -311,7 +312,7 @@ class LateralImbalance(Effect):
         return 1.0 + p[0] * model.roll_coefficient
 
     def report(self, p, model):
-        return {"imbalance_fraction": float(p[0])}
+        return {"imbalance_fraction": float(p[0]), "left_fraction": float(0.5 * (1.0 + p[0]))}
 
 
 LIBRARY_NAMES = ("voided_sleeper", "support_stiffness", "nonlinear_support", "support_damping",

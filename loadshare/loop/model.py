@@ -42,6 +42,8 @@ class Fit:
     rss: float
     n: int
     cov: np.ndarray | None = None
+    #: indices of ``theta`` that were free (rows/columns of ``cov``)
+    free: list | None = None
 
     @property
     def rmse(self) -> float:
@@ -79,11 +81,14 @@ class LoopModel:
 
     # ------------------------------------------------------------- helpers
     def _roll(self, c):
+        # rigid sleeper whose bed reacts at the centroid of each half
+        # (y = +-L/4): heave stiffness K, roll stiffness K L^2/16; wheel
+        # loads Q(1 +- e)/2 at y = -+b/2 roll it by phi = -e Q b/2 / (K L^2/16)
         b, L = self.data.rail_centres_m, self.data.sleeper_length_m
         y = c.y_m
         if not np.isfinite(y):
             y = {"L": -b / 2, "R": b / 2}.get(c.side, 0.0)
-        return -6.0 * b * y / L**2
+        return -8.0 * b * y / L**2
 
     @property
     def n_model_sleepers(self) -> int:

@@ -116,7 +116,7 @@ def _channel_folds(model, passage_idx, k):
     return out
 
 
-def cross_validate(model, cur_effects, cur_theta, cand_effects, cand_theta, cand_free, k=4, max_nfev=25):
+def cross_validate(model, cur_effects, cur_theta, cand_effects, cand_theta, cand_free, k=3, max_nfev=15):
     """Held-out MSE of the current model and of the candidate, per fold.
 
     Folds are over passages; an effect confined to one passage (a single

@@ -98,23 +98,27 @@ class LogFile:
 def scaled(chunks, size, a, b):
     """``a * x + b`` as float32 over consecutive float64 ``chunks`` (NumPy
     arrays, or pyarrow arrays whose missing cells become NaN) of ``size``
-    values in all."""
+    values in all.  Arrow data are read in place (no intermediate copy)."""
     out = np.empty(size, dtype=np.float32)
     i = 0
     for x in chunks:
         j = i + len(x)
         if isinstance(x, np.ndarray):
-            kernels.scale_masked(x, _NO_BITMAP, 0, False, a, b, out[i:j])
+            np.multiply(x, a, out=out[i:j], casting="unsafe")
         else:
             bufs = x.buffers()
+            if bufs[1] is None:
+                out[i:j] = np.nan
+                i = j
+                continue
             values = np.frombuffer(bufs[1], dtype=np.float64)[x.offset: x.offset + len(x)]
-            bitmap = _NO_BITMAP if bufs[0] is None else np.frombuffer(bufs[0], dtype=np.uint8)
-            kernels.scale_masked(values, bitmap, x.offset, bufs[0] is not None and x.null_count > 0, a, b, out[i:j])
+            np.multiply(values, a, out=out[i:j], casting="unsafe")
+            if x.null_count:
+                out[i:j][x.is_null().to_numpy(zero_copy_only=False)] = np.nan
         i = j
+    if b:
+        out += np.float32(b)
     return out
-
-
-_NO_BITMAP = np.zeros(1, dtype=np.uint8)
 
 
 def check_time(block: Block, part: LogPart, prev_t):

@@ -257,7 +257,7 @@ def _produce(part: LogPart, include, out, stop):
                 continue
         return False
 
-    hq = queue.Queue(maxsize=4)
+    hq = queue.Queue(maxsize=2)
     h = hashlib.sha256()
 
     def hasher():  # hashlib releases the GIL: hashing runs beside parsing

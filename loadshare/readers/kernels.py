@@ -1,25 +1,14 @@
-"""Numba kernels of the ingest's hot loops: one pass over each block.
+"""Numba kernel of the time check: one pass over each block's times.
 
-They release the GIL (``nogil``) so that reading, hashing and parsing of
-the next block run beside them.
+Where NumPy needs a dozen temporary arrays (steps, deviations, the ideal
+time base), the loop stops at the first bad sample; it releases the GIL so
+that reading, hashing and parsing of the next block run beside it.
+(Scaling and min/max stay in NumPy, whose vectorised loops are faster.)
 """
 from __future__ import annotations
 
 import numba
 import numpy as np
-
-
-@numba.njit(cache=True, nogil=True)
-def scale_masked(values, bitmap, bit_offset, has_mask, a, b, out):
-    """``out[i] = a * values[i] + b`` (float32), NaN where the Arrow validity
-    bit of sample ``i`` is clear (a missing cell)."""
-    for i in range(values.size):
-        if has_mask:
-            j = i + bit_offset
-            if not (bitmap[j >> 3] >> (j & 7)) & 1:
-                out[i] = np.nan
-                continue
-        out[i] = a * values[i] + b
 
 
 @numba.njit(cache=True, nogil=True)
@@ -45,20 +34,3 @@ def first_bad_time(t, prev, has_prev, t0, start, dt, jitter):
             return 4, i
         last = ti
     return 0, -1
-
-
-@numba.njit(cache=True, nogil=True)
-def nan_stats(x):
-    """``(number of NaN, min, max)`` of the finite values of ``x``."""
-    n_nan = 0
-    lo = np.inf
-    hi = -np.inf
-    for v in x:
-        if v != v:
-            n_nan += 1
-        else:
-            if v < lo:
-                lo = v
-            if v > hi:
-                hi = v
-    return n_nan, float(lo), float(hi)

@@ -35,7 +35,7 @@ from .config import SynthConfig
 from .dynamics import Observables, PassageSimulator
 from .effects import drift_signal, flat_depth, parse_effects
 from .irregularity import rail_roughness
-from .sensors import N_INSTRUMENTED, SIDE_Y, default_channels, highpass_first_order, label_x, to_raw
+from .sensors import N_INSTRUMENTED, default_channels, highpass_first_order, label_x, to_raw
 from .track import TrackModel
 from .vehicles import VEHICLE_TABLES, train_wheels
 
@@ -320,6 +320,7 @@ def generate(config: SynthConfig) -> SynthResult:
         tr_time_acc.append(t_fast)
         tr_acc.append(np.stack([full[:, col[c.name]] * acc_att for c in chans if c.quantity == "acceleration"],
                                axis=1))
+        sims[k] = None  # the 5 kHz state history is no longer needed
     # calibration as written in sensors.csv (a wrong gain is the effect)
     written = []
     for c in chans:
