@@ -8,6 +8,7 @@ import math
 import sys
 import time as _time
 
+import numba
 import numpy as np
 
 from .clumps import ClumpTemplate
@@ -28,6 +29,10 @@ _BND_KEYS = ("type", "par", "vel", "mat", "mode", "mass", "weight", "track", "fo
 _NB_KEYS = ("start", "j", "hist", "pf", "pti", "ptj", "pfn", "tr_start", "tr_k")
 
 _INT = np.int64
+
+#: below this many spheres the kernels run on one thread: launching parallel
+#: regions costs more than it saves for small systems
+PARALLEL_MIN_SPHERES = 4000
 
 
 def _empty_spheres():
@@ -87,10 +92,14 @@ class Simulation:
     local_damping : float
         PFC local damping coefficient ``alpha`` (0 = off, 0.7 typical for
         quasi-static settling): ``F_d = -alpha |F| sign(v)`` per component.
+    threads : int, optional
+        Threads for the kernels.  Default: ``numba.get_num_threads()`` when
+        there are at least ``PARALLEL_MIN_SPHERES`` spheres, else 1.  Results
+        do not depend on it beyond round-off (in practice they are identical).
     """
 
     def __init__(self, domain_min, domain_max, gravity=(0.0, 0.0, -9.81), seed=0,
-                 skin=None, local_damping=0.0):
+                 skin=None, local_damping=0.0, threads=None):
         self.lo = np.asarray(domain_min, dtype=float).reshape(3).copy()
         self.hi = np.asarray(domain_max, dtype=float).reshape(3).copy()
         if not np.all(self.hi > self.lo):
@@ -104,6 +113,10 @@ class Simulation:
         if not 0.0 <= local_damping < 1.0:
             raise DemInputError("must be in [0, 1)", key="local_damping")
         self.local_damping = float(local_damping)
+        if threads is not None and not (1 <= int(threads) <= numba.config.NUMBA_NUM_THREADS):
+            raise DemInputError(f"must be between 1 and {numba.config.NUMBA_NUM_THREADS}",
+                                key="threads")
+        self.threads = None if threads is None else int(threads)
         self.materials: list[Material] = []
         self.table = np.zeros((0, 0, LAW_NCOL))
         self.walls: list[Wall] = []
@@ -367,6 +380,14 @@ class Simulation:
     def _prime(self):
         """Neighbour list and forces for the current state (no history
         increment: dt = 0).  Needed after particles or walls are added."""
+        prev = numba.get_num_threads()
+        numba.set_num_threads(self._n_threads())
+        try:
+            self._prime_kernels()
+        finally:
+            numba.set_num_threads(prev)
+
+    def _prime_kernels(self):
         if len(self._s["r"]) == 0:
             raise DemInputError("no particles: add spheres or clumps first", key="run")
         mats = np.unique(self._s["mat"])
@@ -395,7 +416,20 @@ class Simulation:
         if self.energy._base is None:
             self.energy.reset()
 
+    def _n_threads(self):
+        if self.threads is not None:
+            return self.threads
+        return numba.get_num_threads() if self.n_spheres >= PARALLEL_MIN_SPHERES else 1
+
     def _advance(self, nsteps, dt):
+        prev = numba.get_num_threads()
+        numba.set_num_threads(self._n_threads())
+        try:
+            self._advance_kernels(nsteps, dt)
+        finally:
+            numba.set_num_threads(prev)
+
+    def _advance_kernels(self, nsteps, dt):
         S, C, B, NB = self._tuples()
         drive = self._drive(self.time, dt, nsteps)
         NB, nreb = run_steps(nsteps, S, C, B, NB, self.table, self.gravity,

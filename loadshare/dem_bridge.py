@@ -623,6 +623,8 @@ def passage_histories(tree, sleeper, passage, *, side=None) -> dict:
     ch_load = _pick_channel(sensors, "rail_seat_load", sleeper, side)
     if ch_load is None:
         raise InputError(f"no rail_seat_load channel on sleeper {sleeper!r}", key="sleeper")
+    if side is None and "side" in sensors:
+        side = str(sensors.loc[ch_load, "side"])     # the responses on the loaded rail seat
     ch_disp = _pick_channel(sensors, "displacement", sleeper, side)
     ch_acc = _pick_channel(sensors, "acceleration", sleeper, side, want_depth=True)
 

@@ -317,31 +317,31 @@ class _Stats:
         if x.size == 0:
             return
         lo, hi = float(x.min()), float(x.max())  # NaN if any sample is missing
-        if lo == lo and hi == hi:
-            k = 0
-        else:
-            k = int(np.count_nonzero(np.isnan(x)))
-            lo = float(np.fmin.reduce(x)) if k < x.size else math.inf
-            hi = float(np.fmax.reduce(x)) if k < x.size else -math.inf
-        self.n_nan += k
-        self.lo = min(self.lo, lo)
-        self.hi = max(self.hi, hi)
-        if k == 0:
+        if lo == lo and hi == hi:  # the common case: nothing missing
+            self.lo, self.hi = min(self.lo, lo), max(self.hi, hi)
             if self.open is not None:
                 self._close(self.open, a)
                 self.open = None
             return
-        miss = np.isnan(x)
-        edges = np.diff(miss.view(np.int8), prepend=np.int8(0), append=np.int8(0))
-        starts = np.flatnonzero(edges == 1) + a
-        ends = np.flatnonzero(edges == -1) + a
-        for s, e in zip(starts, ends):
+        idx = np.flatnonzero(np.isnan(x))
+        k = idx.size
+        self.n_nan += k
+        if k < x.size:
+            self.lo = min(self.lo, float(np.fmin.reduce(x)))
+            self.hi = max(self.hi, float(np.fmax.reduce(x)))
+        # runs of consecutive missing samples, from their indices (usually few)
+        breaks = np.flatnonzero(np.diff(idx) != 1)
+        starts = idx[np.concatenate([[0], breaks + 1])] + a
+        ends = idx[np.concatenate([breaks, [k - 1]])] + 1 + a
+        if self.open is not None and starts[0] != a:
+            self._close(self.open, a)
+            self.open = None
+        end = a + x.size
+        keep = (ends - starts >= self.gap_samples) | (starts == a) | (ends == end)  # short runs need no Python
+        for s, e in zip(starts[keep].tolist(), ends[keep].tolist()):
             if s == a and self.open is not None:
                 s, self.open = self.open, None
-            elif self.open is not None:
-                self._close(self.open, a)
-                self.open = None
-            if e == a + x.size:
+            if e == end:
                 self.open = s
             else:
                 self._close(s, e)

@@ -421,6 +421,8 @@ def find_passages(tree, *, speed_tolerance_kmh=3.0, speed_tolerance_rel=0.07, **
     else:
         for i, (a, b) in enumerate(windows, start=1):
             out.append(analyse_window(tree, sleepers, a, b, vehicles, passage_id=f"P{i:02d}"))
+    if not out:
+        raise InputError("no train passage found in the displacement signals")
     return out
 
 
@@ -501,8 +503,8 @@ def passages_from_tree(tree) -> list[Passage] | None:
         ds = tree["passages"].to_dataset()
     except KeyError:
         return None
-    if "axle_time_s" not in ds:
-        return None
+    if "axle_time_s" not in ds or "axle_load_N" not in ds or not np.isfinite(ds["axle_time_s"].values).any():
+        return None  # crew passages only: axle times are still to be found
     vehicles = _vehicles(tree)
     labels = [str(v) for v in ds["sleeper_label"].values]
     sl = {s.label: s for s in sleeper_channels(tree)}

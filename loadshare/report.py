@@ -140,6 +140,10 @@ def build_report(tree, res, extra_sections=()) -> str:
 
     if js["rail_seat_check"]:
         parts.append("<h2>Rail-seat load: direct vs from displacement</h2>")
+        parts.append("<p class='muted'>Direct: twice the rail-seat load influence line at the sleeper (a rail seat "
+                     "carries one wheel), as a share of the wheel load. From displacement: the Eq. 2 ratio of the "
+                     "loaded sleeper, which normalises over the five sleepers of the influence range; where the "
+                     "sleepers beyond them lift slightly, the direct share is the larger.</p>")
         parts.append(table(["channel", "sleeper", "side", "direct share [%]", "from displacement [%]", "difference [pp]"],
                            [[r["channel"], r["sleeper"], r["side"], _fmt(r["share_direct_pct"]),
                              _fmt(r["share_from_displacement_pct"]), _fmt(r["difference_pct"])]

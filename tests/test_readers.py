@@ -97,3 +97,19 @@ def test_jitter_below_one_percent_is_accepted(tmp_path):
     p = write_csv_log(tmp_path / "j.csv", t, {"A": np.zeros(2000)}, time_fmt="{:.7f}")
     tt, _, _ = _all(read_log(p).parts[0])
     assert tt.size == 2000
+
+
+def test_calibration_keeps_small_differences_under_a_large_offset():
+    import pyarrow as pa
+
+    from loadshare.readers.base import scaled
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        n = int(rng.integers(1, 80))
+        v = 12345.0 + rng.random(n)
+        m = rng.random(n) < 0.3
+        o = int(rng.integers(0, n))
+        part = pa.array(v, mask=m).slice(o)  # an offset slice with missing cells
+        got = scaled([part], n - o, 1e-3, -12.345)
+        expected = np.where(m[o:], np.nan, 1e-3 * v[o:] - 12.345).astype(np.float32)
+        np.testing.assert_array_equal(got, expected)

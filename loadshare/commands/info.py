@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -107,7 +109,11 @@ def run(args):
             raise InputError(f"is not a valid campaign: {problems[0]}"
                              + (f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""),
                              file=args.file)
-        print(summary(tree, args.max_gaps))
+        try:
+            print(summary(tree, args.max_gaps))
+            sys.stdout.flush()
+        except BrokenPipeError:  # `loadshare info f.nc | head` closed the pipe: not an error
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     finally:
         tree.close()
     return 0

@@ -18,6 +18,8 @@ def add_arguments(parser):
                         help=f"report runs of missing samples at least this long, in s (default {GAP_S})")
     parser.add_argument("--block-mb", type=float, default=16.0,
                         help="CSV read block in MiB; bounds the memory used (default 16)")
+    parser.add_argument("--no-passages", action="store_true",
+                        help="do not find passages, axle times and speeds after ingest")
     grp = parser.add_mutually_exclusive_group()
     grp.add_argument("--progress", action="store_true", default=None, help="always show progress on stderr")
     grp.add_argument("--quiet", action="store_true", help="never show progress")
@@ -30,4 +32,26 @@ def run(args):
     progress = False if args.quiet else (True if args.progress else None)
     ingest_campaign(args.campaign_dir, out, chunk_samples=max(1, args.chunk_samples), compress=args.compress,
                     gap_s=args.gap_s, block_bytes=int(max(0.0625, args.block_mb) * (1 << 20)), progress=progress)
+    if not args.no_passages:
+        _find_passages(out)
     return 0
+
+
+def _find_passages(out):
+    """Passages, direction, speed and axle times from the data, stored in the campaign file.
+
+    A campaign in which no train can be found is still a valid campaign:
+    that is a warning, not an error, and the file stays as ingested.
+    """
+    import warnings
+
+    from ..errors import DataQualityWarning, InputError
+    from ..passages import annotate
+
+    try:
+        ps = annotate(out)
+    except InputError as exc:
+        warnings.warn(f"{out}: passages not found ({exc.one_line()})", DataQualityWarning)
+        return
+    print(f"{out}: {len(ps)} passages: " + ", ".join(f"{p.passage} {p.speed_kmh:.1f} km/h {p.direction:+d}"
+                                                       for p in ps))

@@ -22,7 +22,7 @@ import numpy as np
 
 from loadshare.errors import InputError
 
-from .baseline import _dot, fit_baseline, fit_theta, stack
+from .baseline import _dot, fit_baseline, fit_theta, refine_loads, stack
 from .data import LoopData, from_tree
 from .diagnostics import MM, diagnose, noise_floor
 from .effects import candidate_library
@@ -315,6 +315,10 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
     model = LoopModel(data)
     P = data.passages
     base = fit_baseline(model)
+    if not data.loads_known:
+        # axle loads from the logs are estimates: refine them with the model
+        refine_loads(model, base.theta, [])
+        base = fit_theta(model, [], base.theta, [0, 1, 2], P, max_nfev=40, want_cov=True)
     noise = noise_floor(data)
     R0, _ = model.residuals(base.theta, [], P)
     Y0 = model.predict(base.theta, [], P)
@@ -375,7 +379,9 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
                 rejected.append({"effect": cand.name, "where": dict(cand.where), "delta_bic": dB,
                                  "cv_gain": gain, "reason": "cross-validation"})
                 continue
-            if effects:
+            if not data.loads_known:
+                refine_loads(model, fj.theta, effs, iterations=1)
+            if effects or not data.loads_known:
                 fj = fit_theta(model, effs, fj.theta, list(range(fj.theta.size)), P, max_nfev=30, want_cov=True)
             sl = model.layout(effs)[-1]
             Rn, _ = model.residuals(fj.theta, effs, P)

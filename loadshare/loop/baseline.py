@@ -119,3 +119,53 @@ def fit_baseline(model: LoopModel, passages=None) -> Fit:
     model._fitted_k0 = float(np.exp(fit.theta[0]))
     model._fitted_kpad = float(np.exp(fit.theta[1]))
     return fit
+
+
+def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2) -> float:
+    """Re-estimate every axle load of every passage with the current model.
+
+    Axle loads from the logs (:mod:`loadshare.passages`) are amplitudes scaled
+    to the locomotive's nominal load, uncertain by a few per cent per axle,
+    which would leave a few per cent of every influence line in the
+    residual.  The sleeper response is linear in each axle's load, so with
+    the contribution ``Y_j`` of axle ``j`` (its load times its influence
+    lines, through the pad) the correction is the linear least-squares
+    solution of ``r = sum_j b_j Y_j``, ``Q_j <- Q_j (1 + b_j)``; the
+    non-linear support laws and channel effects enter through the residual
+    only (one step is first order; it is iterated).  Load and support
+    stiffness share one scale, so the leading vehicle's mean load is kept as
+    it was (the locomotive's nominal load).  Updates the passages in place;
+    returns the largest relative change.
+    """
+    passages = model.data.passages if passages is None else passages
+    worst = 0.0
+    for _ in range(iterations):
+        k = model.stiffness(theta, effects)
+        F = model.flexibility(theta, k)
+        G = model.beam.T_grid @ F[:, model.inst_model_idx]
+        pad = 1.0 - k[model.inst_model_idx] / model.k_pad(theta)
+        R, _ = model.residuals(theta, effects, passages)
+        for p, r in zip(passages, R):
+            cols = []
+            for j in range(p.load_N.size):
+                A = model.beam.load_matrix(p.x_axle[:, [j]], p.load_N[[j]])
+                if A.nnz == 0:
+                    cols.append(None)
+                    continue
+                cols.append((np.asarray(A @ G) * pad[None, :])[:, model.chan_sleeper])
+            use = [j for j, c in enumerate(cols) if c is not None]
+            if not use:
+                continue
+            ok = np.isfinite(r)
+            X = np.stack([cols[j][ok] for j in use], axis=1)
+            b, *_ = np.linalg.lstsq(X, r[ok], rcond=None)
+            b = np.clip(b, -0.5, 0.5)
+            lead = p.axle_vehicle == p.axle_vehicle[0]
+            before = float(np.mean(p.load_N[lead]))
+            p.load_N[use] = p.load_N[use] * (1.0 + b)
+            # the overall scale belongs to the stiffness: keep the leading
+            # vehicle's mean load (the nominal anchor of the load estimates)
+            p.load_N *= before / float(np.mean(p.load_N[lead]))
+            worst = max(worst, float(np.max(np.abs(b))))
+            model.forget(p)
+    return worst

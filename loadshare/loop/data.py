@@ -87,6 +87,8 @@ class LoopData:
     rail_centres_m: float = 1.505
     raw_noise_m: float = float("nan")
     source: str = ""
+    #: axle loads are known (a simulation's truth) rather than estimated from the logs
+    loads_known: bool = False
 
     @property
     def channel_names(self) -> list:
@@ -325,4 +327,4 @@ def from_synth(result, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, tr
     EI = 2.0 * tr.rail_EI
     return LoopData(channels, out, labels, sx, float(tr.sleeper_spacing_m), EI or track_bending_stiffness("CHN60N"),
                     rate_hz, float(tr.sleeper_length_m), 2.0 * float(tr.rail_seat_y_m),
-                    source=str(result.truth.get("campaign_id", "")))
+                    source=str(result.truth.get("campaign_id", "")), loads_known=bool(true_loads))

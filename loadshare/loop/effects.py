@@ -19,9 +19,10 @@ voided_sleeper(sleeper)      R = k max(w - g, 0): the sleeper hangs in a gap
 support_stiffness(sleeper)   k_s = f k0 at one sleeper (``f`` stiffness ratio).
 support_stiffness({})        k(x) = k0 exp(gamma (x - x_c)): stiffness that
                              changes along the track (``gamma`` [1/m]).
-nonlinear_support(sleeper|{}) R = k w (1 + (w / w_ref)^2) for w > 0: the
-                             stiffening ballast, at one sleeper or over the
-                             instrumented zone (two sleepers beyond each end).
+nonlinear_support(sleeper|{}) R = k_b s (1 + (s / w_ref)^2) for s > 0: the
+                             stiffening ballast (compression ``s``) under the
+                             rail pad, at one sleeper or over the instrumented
+                             zone (two sleepers beyond each end).
 support_damping(sleeper)     R = k w + (c0 + c) dw/dt at one sleeper, ``c``
                              [N s/m] the damping beyond the track's uniform
                              ``c0`` (a baseline parameter); quasi-static, to
@@ -100,7 +101,7 @@ class VoidedSleeper(_SleeperEffect):
     scale = (1e-3,)
     null = (0.0,)
 
-    def deficit(self, p, w, k):
+    def deficit(self, p, w, k, kp=np.inf):
         g = p[0]
         return k * np.minimum(w, g), k * (w < g)
 
@@ -109,9 +110,14 @@ class VoidedSleeper(_SleeperEffect):
 
 
 class NonlinearSupport(Effect):
-    """Stiffening support ``R = k w (1 + (w / w_ref)^2)`` for ``w > 0``, at one
-    sleeper or (``where {}``) over the instrumented zone and two sleepers
-    beyond each end; parameter ``u = 1 / w_ref^2`` [1/m^2] (0: linear)."""
+    """Stiffening ballast ``R = k_b s (1 + (s / w_ref)^2)`` for ``s > 0`` under the
+    rail pad ``k_pad`` (series): at one sleeper or (``where {}``) over the
+    instrumented zone and two sleepers beyond each end; parameter
+    ``u = 1 / w_ref^2`` [1/m^2] (0: linear).
+
+    For a rail deflection ``w`` the ballast compression ``s`` solves
+    ``k_pad (w - s) = k_b s (1 + u s^2)`` (Newton, from the linear ``s``);
+    ``R = k_pad (w - s)``, ``k_b = (1/k - 1/k_pad)^-1``."""
 
     name = "nonlinear_support"
     stage = "support"
@@ -126,10 +132,21 @@ class NonlinearSupport(Effect):
         super().__init__({} if sleeper is None else {"sleeper": str(sleeper)})
         self.sleeper = None if sleeper is None else str(sleeper)
 
-    def deficit(self, p, w, k):
-        u = p[0]
-        wp = np.maximum(w, 0.0)
-        return -k * u * wp**3, -3.0 * k * u * wp**2
+    def deficit(self, p, w, k, kp=np.inf):
+        u = float(p[0])
+        kb = 1.0 / (1.0 / k - 1.0 / kp) if np.isfinite(kp) else k
+        kpp = kp if np.isfinite(kp) else 1e6 * k
+        s = w * kpp / (kpp + kb)
+        on = s > 0
+        for _ in range(8):
+            ss = np.where(on, s, 0.0)
+            f = kb * ss * (1 + u * ss * ss) - kpp * (w - ss)
+            s = np.where(on, ss - f / (kb * (1 + 3 * u * ss * ss) + kpp), s)
+        ss = np.where(on, s, 0.0)
+        tang = kb * (1 + 3 * u * ss * ss)
+        R = np.where(on, kpp * (w - s), k * w)
+        dR = np.where(on, kpp * tang / (tang + kpp), k)
+        return k * w - R, k - dR
 
     def report(self, p, model):
         u = float(p[0])

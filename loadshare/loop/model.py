@@ -110,6 +110,10 @@ class LoopModel:
     def k_pad_fitted(self) -> float:
         return float(self._fitted_kpad)
 
+    def forget(self, passage):
+        """Drop the cached load matrix of ``passage`` (its loads changed)."""
+        self._A.pop(id(passage), None)
+
     def load_matrix(self, passage):
         # keyed by identity; the passage is kept with its matrix so that a
         # recycled id() of a dead passage object can never match
@@ -177,7 +181,7 @@ class LoopModel:
             W = np.asarray(self.load_matrix(p) @ G)
             D = np.zeros_like(W)
             if V:
-                W, Dv = self._support_laws(W, F, k, V, support, pos, need)
+                W, Dv = self._support_laws(W, F, k, V, support, pos, need, kp)
                 D[:, [pos[v] for v in V]] = Dv
             if (damping or glob_damp) and W.shape[0] > 1:
                 dW = np.gradient(W, p.t, axis=0)
@@ -194,7 +198,7 @@ class LoopModel:
             out.append(W[:, [pos[int(j)] for j in cols]])
         return out, k
 
-    def _support_laws(self, W, F, k, V, support, pos, need):
+    def _support_laws(self, W, F, k, V, support, pos, need, kp=np.inf):
         """Solve Eq. 3 of :mod:`track` at the sleepers ``V``; returns the rail
         displacements and the deficits ``D_V``."""
         iv = [pos[v] for v in V]
@@ -210,7 +214,7 @@ class LoopModel:
             dD = np.zeros_like(w)
             for m, lst in laws.items():
                 for e, q in lst:
-                    d, dd = e.deficit(q, w[:, m], k[V[m]])
+                    d, dd = e.deficit(q, w[:, m], k[V[m]], kp)
                     D[:, m] += d
                     dD[:, m] += dd
             return D, dD

@@ -104,7 +104,7 @@ def scaled(chunks, size, a, b):
     for x in chunks:
         j = i + len(x)
         if isinstance(x, np.ndarray):
-            np.multiply(x, a, out=out[i:j], casting="unsafe")
+            _affine(x, a, b, out[i:j])
         else:
             bufs = x.buffers()
             if bufs[1] is None:
@@ -112,13 +112,23 @@ def scaled(chunks, size, a, b):
                 i = j
                 continue
             values = np.frombuffer(bufs[1], dtype=np.float64)[x.offset: x.offset + len(x)]
-            np.multiply(values, a, out=out[i:j], casting="unsafe")
+            _affine(values, a, b, out[i:j])
             if x.null_count:
-                out[i:j][x.is_null().to_numpy(zero_copy_only=False)] = np.nan
+                # missing cells from the validity bitmap (far cheaper than is_null())
+                bits = np.frombuffer(bufs[0], dtype=np.uint8)
+                valid = np.unpackbits(bits, bitorder="little", count=x.offset + len(x))[x.offset:]
+                out[i:j][np.flatnonzero(valid == 0)] = np.nan
         i = j
-    if b:
-        out += np.float32(b)
     return out
+
+
+def _affine(x, a, b, out):
+    # the offset is added in float64, before rounding to float32: a raw value
+    # with a large offset would otherwise lose its small difference
+    if b:
+        np.add(x * a, b, out=out, casting="unsafe")
+    else:
+        np.multiply(x, a, out=out, casting="unsafe")
 
 
 def check_time(block: Block, part: LogPart, prev_t):

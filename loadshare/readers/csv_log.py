@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import math
 import queue
-import re
 import threading
 
 import numpy as np

@@ -1,0 +1,104 @@
+"""The loop on synthetic campaigns whose effects are not declared.
+
+Campaigns are small (4 passages, a locomotive and one or two wagons) and go
+to the loop in memory with the generator's axle times
+(:func:`loadshare.loop.data.from_synth`); one goes the whole way through the
+field format, ingest and passage detection.  Tolerances are stated per test.
+These runs take about 10-20 s each on a busy two-core machine.
+"""
+import numpy as np
+import pytest
+
+from loadshare.loop import run_loop
+from loadshare.loop.data import from_synth
+
+synth = pytest.importorskip("loadshare.synth.generate")
+from loadshare.synth.config import SynthConfig  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def campaign(section, effects, seed, n_passages=4, n_wagons=2):
+    cfg = SynthConfig.preset(section, n_passages=n_passages, n_wagons=n_wagons, seed=seed, effects=effects)
+    return synth.generate(cfg)
+
+
+def loop(res):
+    r = run_loop(from_synth(res))
+    return r, r.to_json()
+
+
+@pytest.mark.parametrize("section,seed", [("clean", 21), ("sandy", 22)])
+def test_controls_accept_nothing(section, seed):
+    r, j = loop(campaign(section, [], seed))
+    assert j["accepted"] == []
+    # no place stands out: at most a statement about the whole record
+    assert all(u["where"] == {} for u in j["unexplained"])
+    assert j["rmse_after_mm"] < 3 * j["noise_floor_mm"]
+
+
+def test_voided_sleeper_and_its_true_load():
+    res = campaign("clean", [{"effect": "voided_sleeper", "sleeper": "3", "gap_mm": 0.5}], 23)
+    r, j = loop(res)
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [("voided_sleeper", {"sleeper": "3"})]
+    assert j["accepted"][0]["params"]["gap_mm"] == pytest.approx(0.5, rel=0.05)
+    assert j["rmse_after_mm"] < 2.0 * j["noise_floor_mm"]
+    assert j["rmse_before_mm"] > 10 * j["rmse_after_mm"]
+    # corrected ratios (reactions) approach the truth; the displacements overstate sleeper 3
+    true = np.array(res.truth["single_axle"]["by_sleeper"]["3"]["eq2_pct"])
+    sh = j["sharing"]["single_axle"]["by_sleeper"]["3"]
+    assert np.max(np.abs(np.array(sh["corrected_pct"]) - true)) < 1.0
+    assert abs(sh["displacement_pct"][2] - true[2]) > 3.0
+
+
+@pytest.mark.parametrize("effect,where,key,value,tol", [
+    ({"effect": "time_offset", "module": "modB", "offset_ms": 4.0}, {"stream": "modB"}, "offset_ms", 4.0, 0.2),
+    ({"effect": "channel_gain", "channel": "CDC3", "factor": 1.1}, {"channel": "CDC3"}, "gain", 1.1, 0.01),
+    ({"effect": "support_stiffness", "sleeper": "2", "factor": 0.5}, {"sleeper": "2"},
+     "ballast_stiffness_ratio", 0.5, 0.04),
+])
+def test_one_effect_at_a_time(effect, where, key, value, tol):
+    r, j = loop(campaign("clean", [effect], 24, n_wagons=1))
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [(effect["effect"], where)]
+    assert j["accepted"][0]["params"][key] == pytest.approx(value, abs=tol)
+    assert j["rmse_after_mm"] < 2.0 * j["noise_floor_mm"]
+
+
+def test_a_pair_of_effects():
+    res = campaign("sandy", [{"effect": "voided_sleeper", "sleeper": "5", "gap_mm": 0.3},
+                             {"effect": "transducer_drift", "channel": "SDL2", "rate_mm_per_h": 2.0}], 25)
+    r, j = loop(res)
+    found = {a["effect"]: a for a in j["accepted"]}
+    assert set(found) == {"voided_sleeper", "transducer_drift"}
+    assert found["voided_sleeper"]["where"] == {"sleeper": "5"}
+    assert found["voided_sleeper"]["params"]["gap_mm"] == pytest.approx(0.3, rel=0.08)
+    assert found["transducer_drift"]["where"] == {"channel": "SDL2"}
+    assert found["transducer_drift"]["params"]["drift_mm_per_h"] == pytest.approx(2.0, rel=0.05)
+
+
+def test_wheel_flat_is_located_not_explained():
+    # axle 7 of the train is the second axle of the first wagon
+    r, j = loop(campaign("clean", [{"effect": "wheel_flat", "axle": 7}], 26))
+    assert j["accepted"] == []
+    axles = [u["where"] for u in j["unexplained"] if "axle" in u["where"]]
+    assert axles == [{"vehicle": 1, "vehicle_type": "C70E", "axle": 1}]
+
+
+def test_whole_way_through_the_field_format(tmp_path):
+    """synth -> field-format folder -> ``loadshare loop FOLDER --json --report``
+    (ingest, passage detection with estimated axle times and loads, loop)."""
+    import json
+
+    from loadshare.cli import main
+    from loadshare.synth.writer import write_campaign
+
+    res = campaign("clean", [{"effect": "voided_sleeper", "sleeper": "4", "gap_mm": 0.5}], 27, n_passages=3,
+                   n_wagons=1)
+    write_campaign(res, tmp_path / "camp")
+    out, page = tmp_path / "loop.json", tmp_path / "loop.html"
+    assert main(["loop", str(tmp_path / "camp"), "--json", str(out), "--report", str(page)]) == 0
+    j = json.loads(out.read_text())
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [("voided_sleeper", {"sleeper": "4"})]
+    assert j["accepted"][0]["params"]["gap_mm"] == pytest.approx(0.5, rel=0.1)
+    assert j["rmse_after_mm"] < 0.2 * j["rmse_before_mm"]
+    assert "data:image/png;base64," in page.read_text()
