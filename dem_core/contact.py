@@ -22,8 +22,11 @@ Energy bookkeeping per step (Eqs. 20-23), accumulated per sphere
 ``e_acc[i, :]`` = (dashpot, friction, rolling, local damping), in J:
 
 * dashpot: ``(F_n^d v_n + c_s |v_t|^2) dt`` (Eq. 23, ``F^d . delta_dot dt``);
-* friction: the average shear force times the slip increment (Eq. 21),
-  ``<F_s> dx_s = (|F_trial| + mu F_n)/2 * (|F_trial| - mu F_n)/k_s``;
+* friction: the average shear force of the step times the slip increment
+  (Eq. 21), ``<F_s> . dx_s = (F_old + F_new)/2 . (F_trial - F_new)/k_s``
+  (``F_old`` the rotated spring at the start of the step, ``F_trial`` after
+  the elastic increment, ``F_new`` after the Coulomb cut); with the
+  trapezoidal work of the spring this closes the balance exactly;
 * rolling: the same for the rolling spring.
 
 The normal spring force ``k_n delta`` is stored per contact so that the
@@ -36,9 +39,13 @@ import math
 import numba as nb
 import numpy as np
 
-from .geometry import closest_point
+from .geometry import PLANE, closest_point
 from .materials import (LAW_BETA_N, LAW_BETA_S, LAW_EC, LAW_KN, LAW_KR_FACTOR, LAW_KS,
                         LAW_KSTAR, LAW_MODE, LAW_MU, LAW_MU_R)
+
+# floating-point contraction (fused multiply-add) and reciprocal tricks only:
+# no reassociation of sums, so summation order (and thread independence) holds
+_FAST = {"contract", "arcp", "nsz"}
 
 E_DASHPOT, E_FRICTION, E_ROLLING, E_LOCAL = 0, 1, 2, 3
 NHIST = 6
@@ -89,6 +96,9 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
             s0 *= f
             s1 *= f
             s2 *= f
+    o0 = s0
+    o1 = s1
+    o2 = s2
     s0 -= ks * vt0 * dt
     s1 -= ks * vt1 * dt
     s2 -= ks * vt2 * dt
@@ -99,8 +109,11 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
     edash = (fn - fns) * vn * dt
     if ss > lim * lim:
         # sliding: spring back to the Coulomb limit (Eq. 10), dashpot off
-        eacc[ie, E_FRICTION] += (ss - lim * lim) / (2.0 * ks)
         f = lim / math.sqrt(ss)
+        g = 1.0 - f
+        # Eq. 21: mean force (old + new)/2 times slip increment (trial - new)/ks
+        eacc[ie, E_FRICTION] += ((o0 + f * s0) * s0 + (o1 + f * s1) * s1
+                                 + (o2 + f * s2) * s2) * g / (2.0 * ks)
         s0 *= f
         s1 *= f
         s2 *= f
@@ -141,14 +154,19 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
                 m0 *= f
                 m1 *= f
                 m2 *= f
+        o0 = m0
+        o1 = m1
+        o2 = m2
         m0 -= kr * w0 * dt
         m1 -= kr * w1 * dt
         m2 -= kr * w2 * dt
         mlim = mur * reff * fn if fn > 0.0 else 0.0
         mm = m0 * m0 + m1 * m1 + m2 * m2
         if mm > mlim * mlim:
-            eacc[ie, E_ROLLING] += (mm - mlim * mlim) / (2.0 * kr)
             f = mlim / math.sqrt(mm)
+            g = 1.0 - f
+            eacc[ie, E_ROLLING] += ((o0 + f * m0) * m0 + (o1 + f * m1) * m1
+                                    + (o2 + f * m2) * m2) * g / (2.0 * kr)
             m0 *= f
             m1 *= f
             m2 *= f
@@ -158,7 +176,7 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
     return (fn * n0 + s0 + d0, fn * n1 + s1 + d1, fn * n2 + s2 + d2, m0, m1, m2, fns)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, fastmath=_FAST)
 def pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, pti, ptj, pfn, eacc, dt):
     """Sphere-sphere contacts of the half list.  For slot k (pair i<j) writes
     the force on i ``pf[k]``, torques ``pti[k]`` on i and ``ptj[k]`` on j
@@ -226,7 +244,7 @@ def pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, pti, ptj, 
             pfn[k] = fns
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, cache=True, fastmath=_FAST)
 def sphere_forces(x, v, w, r, mat, me, body, table, gravity, nb_start, pf, pti, ptj,
                   tr_start, tr_k, btype, bpar, bvel, bmat, whist, wforce, wfn,
                   f, t, fd, td, alpha, eacc, dt):
@@ -263,7 +281,17 @@ def sphere_forces(x, v, w, r, mat, me, body, table, gravity, nb_start, pf, pti, 
         xi2 = x[i, 2]
         ri = r[i]
         for b in range(nw):
-            dist, n0, n1, n2, p0, p1, p2 = closest_point(btype[b], bpar[b], xi0, xi1, xi2)
+            if btype[b] == PLANE:
+                # fast path for the commonest boundary
+                n0 = bpar[b, 3]
+                n1 = bpar[b, 4]
+                n2 = bpar[b, 5]
+                dist = (xi0 - bpar[b, 0]) * n0 + (xi1 - bpar[b, 1]) * n1 + (xi2 - bpar[b, 2]) * n2
+                p0 = xi0 - dist * n0
+                p1 = xi1 - dist * n1
+                p2 = xi2 - dist * n2
+            else:
+                dist, n0, n1, n2, p0, p1, p2 = closest_point(btype[b], bpar[b], xi0, xi1, xi2)
             if dist >= ri:
                 if wfn[i, b] != 0.0:
                     wfn[i, b] = 0.0

@@ -34,7 +34,7 @@ def cubic_lattice(box_min, box_max, radius, gap=0.0, jitter=0.0, seed=0, max_cou
     return np.ascontiguousarray(pts)
 
 
-def random_nonoverlapping(box_min, box_max, radii, seed=0, max_tries=200):
+def random_nonoverlapping(box_min, box_max, radii, seed=0, max_tries=2000):
     """Random positions for spheres of ``radii`` (array, m) in the box, no
     overlaps (random sequential addition, larger spheres first)."""
     radii = np.asarray(radii, dtype=float)

@@ -671,6 +671,8 @@ class Simulation:
         ``b`` appears as ``j = -1 - b`` when ``include_walls``), ``point``
         (m), ``normal_force`` and ``shear_force`` (N, acting on ``i``),
         ``overlap`` (m)."""
+        if not self._primed:
+            self._prime()
         nb, s = self._nb, self._s
         act = np.nonzero(nb["pfn"] != 0)[0]
         owner = np.repeat(np.arange(self.n_spheres), np.diff(nb["start"]))
@@ -729,6 +731,8 @@ class Simulation:
 
     def strain_energy(self) -> float:
         """Elastic strain energy of all contacts, Eq. 17 (J)."""
+        if not self._primed:
+            self._prime()
         s, nb, b = self._s, self._nb, self._b
         return float(strain_energy(s["r"], s["mat"], self.table, nb["start"], nb["j"],
                                    nb["hist"], nb["pfn"], b["mat"], b["whist"], b["wfn"]))

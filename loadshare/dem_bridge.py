@@ -24,7 +24,8 @@ Model
   ``alpha = 0.7`` until the unbalanced-force ratio is below
   ``settle_ratio`` (the paper's 1e-4 criterion, relaxed by default to 1e-3
   for speed), then the sleeper is lowered onto the bed and settled again
-  under its own weight.
+  under its own weight plus the first sample of the load history (so the
+  load phase starts from equilibrium, without a step).
 * Sleeper: a rigid :class:`dem_core.BoxSleeper` covering the box (minus a
   clearance smaller than any grain radius), mass ``sleeper_mass_kg`` (the
   slice's share of a sleeper), guided vertically and driven by the force
@@ -113,7 +114,7 @@ class BallastBedConfig:
     settle_damping: float = 0.7           # PFC local damping while settling
     dynamic_damping: float = 0.0          # local damping under the load
     seed: int = 1
-    threads: int | None = None            # numba threads (default: numba's)
+    threads: int | None = None            # numba threads (default: 1 below 4000 grains)
     vtk_dir: str | None = None            # write a VTK series here
     vtk_rate_hz: float = 100.0            # VTK frames per simulated second
     progress: bool = False
@@ -262,13 +263,27 @@ def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = 
         raise InputError("load history is shorter than two samples after the cut",
                          key="max_duration_s")
     duration = float(t_load[-1])
-    if cfg.threads:
-        import numba
+    import numba
 
-        numba.set_num_threads(int(cfg.threads))
-    wall0 = _time.perf_counter()
     rng = np.random.default_rng(cfg.seed)
     pos, radii, fill_h = _fill(cfg, rng)
+    threads_before = numba.get_num_threads()
+    # small beds lose more to thread synchronisation (several parallel
+    # regions per step) than they gain
+    numba.set_num_threads(int(cfg.threads) if cfg.threads else
+                          (1 if len(radii) < 4000 else threads_before))
+    try:
+        return _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h)
+    finally:
+        numba.set_num_threads(threads_before)
+
+
+def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h):
+    import dem_core as dc
+    from dem_core.energy import EnergyTracker
+    from dem_core.vtk import SimulationVTKWriter
+
+    wall0 = _time.perf_counter()
     top = fill_h + cfg.sleeper_thickness_m + 4 * cfg.grain_diameter_m
     sim = dc.Simulation((0.0, 0.0, 0.0), (cfg.box_x_m, cfg.box_y_m, top),
                         gravity=(0.0, 0.0, -9.81), seed=cfg.seed,
@@ -298,14 +313,26 @@ def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = 
         t = np.asarray(t, dtype=float)
         rel = t - clock["t0"]
         val = -frac * np.interp(rel, t_load, p_load, left=0.0, right=float(p_load[-1]))
-        return np.where(rel >= 0.0, val, 0.0)
+        # before the load phase (settling) the sleeper carries the first
+        # load sample, so the history starts from equilibrium, not a jump
+        return np.where(rel >= 0.0, val, -frac * float(p_load[0]))
 
     sleeper = dc.BoxSleeper((0.5 * cfg.box_x_m, 0.5 * cfg.box_y_m, bed_top + 1e-4 + half[2]),
                             half, ballast, mass=cfg.sleeper_mass_kg, force=force,
                             include_weight=True)
     sim.add_sleeper(sleeper)
-    ratio2 = sim.run_to_equilibrium(ratio=cfg.settle_ratio, max_steps=max_steps // 2,
-                                    check_every=500, dt=dt, progress=cfg.progress)
+    # the unbalanced-force ratio covers the grains only: also wait until the
+    # sleeper rests on the bed (carries its weight and the preload, ~still)
+    support = cfg.sleeper_mass_kg * 9.81 + frac * float(p_load[0])
+    done = 0
+    while True:
+        sim.run(steps=500, dt=dt)
+        done += 500
+        ratio2 = sim.unbalanced_force_ratio()
+        rests = (abs(float(sleeper.velocity_now[2])) < 1e-4
+                 and abs(float(sleeper.contact_force[2]) - support) < 0.05 * support)
+        if (ratio2 <= cfg.settle_ratio and rests) or done >= max_steps // 2:
+            break
     settle_s = float(sim.time)
     settle_wall = _time.perf_counter() - wall0
 
@@ -677,7 +704,7 @@ def passage_histories(tree, sleeper, passage, *, side=None) -> dict:
                 if str(sleeper) in labels:
                     wt = np.asarray(da.isel({lab_dim[0]: labels.index(str(sleeper))}).values, float)
                     wheel_times = np.sort(wt[np.isfinite(wt)]) - t_start
-    if wheel_times is None:
+    if wheel_times is None or len(wheel_times) == 0:
         wheel_times = wheel_times_from_load(tl, pl)
     return {"load_time_s": tl, "load_N": pl, "measured": meas, "wheel_times_s": wheel_times,
             "accelerometer_depth_m": depth,

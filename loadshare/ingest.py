@@ -279,6 +279,15 @@ def _create_stream(root, st: Stream, manifest: Manifest, chunk, compress):
     files = ",".join(_rel(p, manifest.folder) for p in st.files)
     g.sample_rate_hz = float(f"{1.0 / st.dt:.10g}")
     g.files = files
+    # each file's time span, so that a problem can be traced to one log file (a DAQ clock, say)
+    spans = {}
+    for seg in st.segments:
+        a, b = seg.t0, seg.t0 + (seg.count - 1) * seg.dt
+        lo, hi = spans.get(seg.path, (a, b))
+        spans[seg.path] = (min(lo, a), max(hi, b))
+    if all(p in spans for p in st.files):
+        g.file_t_start_s = ",".join(f"{spans[p][0]:.9g}" for p in st.files)
+        g.file_t_end_s = ",".join(f"{spans[p][1]:.9g}" for p in st.files)
     for c in st.channels:
         s = manifest.sensor(c)
         v = g.createVariable(c, "f4", ("time",), chunksizes=chunks, fill_value=np.float32(np.nan), **comp)

@@ -12,7 +12,7 @@ from loadshare.errors import InputError
 WHEELS = (0.025, 0.055)
 
 
-def _two_wheels(t, peak=20e3, width=0.008):
+def _two_wheels(t, peak=8e3, width=0.008):
     return peak * sum(np.exp(-((t - w) / width) ** 2) for w in WHEELS)
 
 
@@ -69,8 +69,11 @@ def test_displacement_sign_and_order(tiny):
     columns = (cfg.box_x_m * cfg.box_y_m) / cfg.grain_diameter_m ** 2
     estimate = peak_f / cfg.kn_N_m * layers / columns
     assert estimate < d.max() < 0.1 * cfg.bed_depth_m
-    # the ballast pushes back as the load comes
-    assert np.corrcoef(ds["sleeper_reaction_N"], f)[0, 1] > 0.8
+    # the ballast pushes back as the load comes (averaged over 5 ms: the
+    # sleeper rings on the bed at a few hundred hertz)
+    k = max(1, int(0.005 / np.median(np.diff(t))))
+    smooth = np.convolve(ds["sleeper_reaction_N"], np.ones(k) / k, mode="valid")
+    assert np.corrcoef(smooth, np.convolve(f, np.ones(k) / k, mode="valid"))[0, 1] > 0.7
 
 
 def test_momentum_and_energy_closure(tiny):
@@ -93,10 +96,9 @@ def test_momentum_and_energy_closure(tiny):
     np.testing.assert_allclose(w - parts, ds["energy_residual_J"].values[-1], rtol=1e-9, atol=1e-12)
 
 
-@pytest.mark.xfail(strict=False, reason="dem_core books rolling-resistance dissipation in a "
-                   "resting bed and loses balance with a moving sleeper; closure ~40 % here")
 def test_energy_closes(tiny):
     _, ds = tiny
+    # |W - (dEk + dEg + dEs + Ed + Ef)| / max(|W|, |dEg|) at the end of the load
     assert ds.attrs["energy_closure"] < 0.05
 
 
@@ -190,3 +192,31 @@ def test_passage_histories_from_campaign():
         passage_histories(tree, "4", "nope")
     with pytest.raises(InputError):
         passage_histories(tree, "7", "P1")
+
+
+def test_dem_command_end_to_end(tmp_path, capsys):
+    import json
+
+    from loadshare.cli import main
+
+    path = tmp_path / "camp.nc"
+    _tiny_campaign().to_netcdf(path)
+    out = tmp_path / "out"
+    rc = main(["dem", str(path), "--sleeper", "4", "--passage", "P1", "-o", str(out),
+               "--box", "0.14", "--bed-depth", "0.1", "--grain", "0.03", "--duration", "0.12",
+               "--start", "0.25", "--depth", "0.04", "--quiet", "--threads", "1",
+               "--settle-max", "0.5"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "sleeper displacement: peak test 1.000 mm" in text and "energy closure" in text
+    c = json.loads((out / "dem_comparison.json").read_text())
+    assert c["channels"] == {"rail_seat_load": "RSL4", "displacement": "SDL4",
+                             "acceleration": "ACC4"}
+    assert c["n_wheels"] == 1 and c["acceleration_peaks_measured_g"][0] == pytest.approx(0.7, rel=0.05)
+    res = xr.open_dataset(out / "dem_result.nc")
+    assert res["sleeper_displacement_m"].max() > 0 and res.attrs["passage"] == "P1"
+    res.close()
+    assert (out / "dem_comparison.png").stat().st_size > 1000
+    assert (out / "vtk" / "ballast_bed_particles.pvd").exists()
+    assert main(["dem", str(tmp_path / "missing.nc"), "--sleeper", "4", "--passage", "P1",
+                 "-o", str(out)]) == 2

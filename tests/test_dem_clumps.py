@@ -142,3 +142,39 @@ def test_block_on_incline_slides_iff_tan_theta_exceeds_mu(ratio):
         a = g * (math.sin(th) - mu * math.cos(th))
         assert (v2 - v1) / (t / 2) == pytest.approx(a, rel=0.02)
         assert x2 - x0 > 0.5 * 0.5 * a * t * t
+
+
+def test_clump_collision_conserves_momenta_and_energy():
+    """Two ballast-like clumps collide off-centre, frictional but undamped:
+    linear and angular momentum (about the origin) are conserved to
+    round-off; with mu = 0 and no dashpot the energy is conserved too."""
+    from dem_core import ballast_stone_template
+    t = ballast_stone_template(size=0.04, n_spheres=12, seed=3, resolution=60)
+    for mu in (0.0, 0.5):
+        sim = Simulation((-0.2, -0.2, -0.2), (0.2, 0.2, 0.2), gravity=(0, 0, 0))
+        m = sim.add_material("rock", 2600.0)
+        sim.set_contact(m, m, kn=1e6, ks=1e6, mu=mu)
+        sim.add_clumps(t, [[-0.03, 0.004, 0.0], [0.03, -0.004, 0.002]], orientations="random",
+                       material=m, velocities=[[1.0, 0, 0], [-1.0, 0, 0]],
+                       angular_velocities=[[0, 0, 5.0], [3.0, 0, 0]])
+
+        def momenta():
+            M = sim.clump_masses[:, None]
+            p = (M * sim.clump_velocities).sum(axis=0)
+            L = (np.cross(sim.clump_positions, M * sim.clump_velocities)
+                 + sim.clump_angular_momenta).sum(axis=0)
+            return p, L
+        p0, L0 = momenta()
+        e0 = sim.kinetic_energy()
+        sim.run(time=0.05, dt=0.1 * sim.critical_timestep())
+        p1, L1 = momenta()
+        assert sim.n_rebuilds > 1
+        # they did collide: velocities changed
+        assert np.linalg.norm(sim.clump_velocities[0] - [1.0, 0, 0]) > 0.1
+        assert np.allclose(p1, p0, rtol=0, atol=1e-12)
+        assert np.allclose(L1, L0, rtol=0, atol=1e-12)
+        if mu == 0.0:
+            assert sim.kinetic_energy() + sim.strain_energy() == pytest.approx(e0, rel=2e-3)
+        else:
+            c = sim.energy.components()
+            assert abs(c["residual"]) < 1e-2 * e0

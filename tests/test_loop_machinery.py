@@ -135,8 +135,8 @@ def test_bad_input():
     with pytest.raises(InputError):
         run_loop(campaign(n_passages=1))
     with pytest.raises(InputError):
-        LoopSettings().__class__  # settings exist
         run_loop(campaign(n_passages=2), no_such_setting=1)
+    assert LoopSettings().bic_threshold == 10.0
 
 
 def test_cli_reports_a_missing_file(tmp_path):

@@ -56,9 +56,10 @@ def test_voided_sleeper_and_its_true_load():
     ({"effect": "channel_gain", "channel": "CDC3", "factor": 1.1}, {"channel": "CDC3"}, "gain", 1.1, 0.01),
     ({"effect": "support_stiffness", "sleeper": "2", "factor": 0.5}, {"sleeper": "2"},
      "ballast_stiffness_ratio", 0.5, 0.04),
+    ({"effect": "lateral_imbalance", "fraction": 0.6}, {}, "imbalance_fraction", 0.2, 0.01),
 ])
 def test_one_effect_at_a_time(effect, where, key, value, tol):
-    r, j = loop(campaign("clean", [effect], 24, n_wagons=1))
+    r, j = loop(campaign("clean", [effect], 24, n_passages=3, n_wagons=1))
     assert [(a["effect"], a["where"]) for a in j["accepted"]] == [(effect["effect"], where)]
     assert j["accepted"][0]["params"][key] == pytest.approx(value, abs=tol)
     assert j["rmse_after_mm"] < 2.0 * j["noise_floor_mm"]

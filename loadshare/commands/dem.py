@@ -35,6 +35,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--bed-depth", type=float, default=0.35, help="ballast depth (m)")
     parser.add_argument("--grain", type=float, default=0.045, help="mean grain diameter (m)")
     parser.add_argument("--box", type=float, default=0.30, help="plan size of the slice (m)")
+    parser.add_argument("--settle-max", type=float, default=3.0,
+                        help="simulated seconds of settling at most (default 3)")
     parser.add_argument("--threads", type=int, default=None, help="numba threads")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--no-vtk", action="store_true", help="do not write the VTK series")
@@ -69,6 +71,7 @@ def run(args) -> int:
     cfg = BallastBedConfig(box_x_m=args.box, box_y_m=args.box, bed_depth_m=args.bed_depth,
                            grain_diameter_m=args.grain, accelerometer_depth_m=depth,
                            max_duration_s=args.duration, seed=args.seed, threads=args.threads,
+                           settle_max_s=args.settle_max,
                            vtk_dir=None if args.no_vtk else str(out / "vtk"),
                            progress=not args.quiet)
     sim = simulate_ballast_bed(t[m], p[m], cfg)

@@ -303,6 +303,13 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
 
     Keyword arguments override fields of :class:`LoopSettings`.
     """
+    from ._threads import single_blas_thread
+
+    with single_blas_thread():
+        return _run_loop(tree_or_path, settings, **kw)
+
+
+def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     t_start = time.perf_counter()
     st = settings or LoopSettings()
     for k, v in kw.items():

@@ -31,12 +31,11 @@ transducer_drift(channel)    y = w + r (t - t_mid), ``r`` [m/s].
 channel_gain(channel)        y = g w (calibration factor ``g``, 1 = right).
 time_offset(file)            y(t) = w(t - delta): the file's clock runs
                              ``delta`` [s] ahead of the others.
-lateral_imbalance({})        wheel loads Q_L,R = Q (1 +- e)/2; a rigid
-                             sleeper of length ``L`` whose bed reacts at the
-                             centroid of each half (y = +-L/4) rolls,
-                             y(y_c) = w (1 - 8 e b y_c / L^2) with ``b`` the
-                             rail-seat spacing and ``y_c`` the transducer's
-                             lateral position (negative on the left).
+lateral_imbalance({})        wheel loads Q_L,R = Q (1 +- e)/2; the antisymmetric
+                             part rolls the rigid sleepers (bed reacting at the
+                             centroid of each half, y = +-L/4), seen at the
+                             transducer's lateral position ``y_c`` (negative
+                             on the left); see the class.
 """
 from __future__ import annotations
 
@@ -198,9 +197,18 @@ class StiffnessGradient(Effect):
         return p[0] * (model.x_model - model.x_centre)
 
     def report(self, p, model):
+        x = model.data.sleeper_x_m
+        kp = model.k_pad_fitted()
+
+        def kb(xx):
+            k = model.k0() * np.exp(p[0] * (xx - model.x_centre))
+            return 1.0 / (1.0 / k - 1.0 / kp) if kp > k else float("inf")
+
+        lo, hi = float(x.min()), float(x.max())
         return {"change_per_m": float(np.expm1(p[0])),
-                "k_first_kN_per_mm": float(model.k0() * np.exp(p[0] * (model.data.sleeper_x_m.min() - model.x_centre)) * 1e-6),
-                "k_last_kN_per_mm": float(model.k0() * np.exp(p[0] * (model.data.sleeper_x_m.max() - model.x_centre)) * 1e-6)}
+                "ballast_gradient_per_m": float((kb(hi) - kb(lo)) / (kb(model.x_centre) * (hi - lo))),
+                "k_first_kN_per_mm": float(model.k0() * np.exp(p[0] * (lo - model.x_centre)) * 1e-6),
+                "k_last_kN_per_mm": float(model.k0() * np.exp(p[0] * (hi - model.x_centre)) * 1e-6)}
 
 
 class SupportDamping(Effect):
@@ -310,7 +318,16 @@ class TimeOffset(Effect):
 
 
 class LateralImbalance(Effect):
-    """Unequal wheel loads ``Q_L,R = Q (1 +- e)/2`` rolling a rigid sleeper."""
+    """Unequal wheel loads ``Q_L,R = Q (1 +- e)/2`` rolling the sleepers.
+
+    The antisymmetric part ``+- e Q / 2`` deflects the rails oppositely; each
+    rail seat is then supported by its pad in series with the roll of the
+    sleeper, whose bed reacts at the centroid of each half (``y = +-L/4``):
+    per seat ``k_roll = 2 k_b (L/4)^2 / b^2``.  The rail pair is the
+    baseline beam with supports ``(1/k_pad + 1/(2 k_roll))^-1`` under loads
+    ``e Q``; the sleeper point at ``y`` moves by ``-2 y / b`` times the seat's
+    roll displacement ``R_anti / (2 k_roll)``.  Computed by
+    :meth:`LoopModel.roll_response`."""
 
     name = "lateral_imbalance"
     stage = "channel"
@@ -325,8 +342,7 @@ class LateralImbalance(Effect):
     def __init__(self):
         super().__init__({})
 
-    def factor(self, p, model):
-        return 1.0 + p[0] * model.roll_coefficient
+    roll = True
 
     def report(self, p, model):
         return {"imbalance_fraction": float(p[0]), "left_fraction": float(0.5 * (1.0 + p[0]))}

@@ -81,14 +81,27 @@ class LoopModel:
 
     # ------------------------------------------------------------- helpers
     def _roll(self, c):
-        # rigid sleeper whose bed reacts at the centroid of each half
-        # (y = +-L/4): heave stiffness K, roll stiffness K L^2/16; wheel
-        # loads Q(1 +- e)/2 at y = -+b/2 roll it by phi = -e Q b/2 / (K L^2/16)
-        b, L = self.data.rail_centres_m, self.data.sleeper_length_m
+        """Displacement of the transducer per unit roll displacement of the
+        left rail seat: ``-2 y / b`` (``y`` negative on the left)."""
+        b = self.data.rail_centres_m
         y = c.y_m
         if not np.isfinite(y):
             y = {"L": -b / 2, "R": b / 2}.get(c.side, 0.0)
-        return -8.0 * b * y / L**2
+        return -2.0 * y / b
+
+    def roll_response(self, theta, effects, passages):
+        """Roll displacement of the left rail seat [m] per unit imbalance ``e``
+        (n_t, n_inst) per passage (see :class:`effects.LateralImbalance`)."""
+        k = self.stiffness(theta, effects)
+        kp = self.k_pad(theta)
+        kb = 1.0 / np.maximum(1.0 / k - 1.0 / kp, 1e-15)
+        b, L = self.data.rail_centres_m, self.data.sleeper_length_m
+        k_roll = 2.0 * kb * (L / 4.0) ** 2 / b**2
+        k_anti = 1.0 / (1.0 / kp + 1.0 / (2.0 * k_roll))
+        F = self.flexibility(theta, k_anti)
+        G = self.beam.T_grid @ F[:, self.inst_model_idx]
+        fac = (k_anti / (2.0 * k_roll))[self.inst_model_idx]
+        return [np.asarray(self.load_matrix(p) @ G) * fac[None, :] for p in passages]
 
     @property
     def n_model_sleepers(self) -> int:
@@ -270,9 +283,14 @@ class LoopModel:
         for e, q in chan:
             if hasattr(e, "factor"):
                 gain = gain * e.factor(q, self)
+        rolls = [(e, q) for e, q in chan if getattr(e, "roll", False)]
+        U = self.roll_response(theta, effects, passages) if rolls else None
         out = []
-        for p, W in zip(passages, Ws):
-            Y = W[:, self.chan_sleeper] * gain[None, :]
+        for ip, (p, W) in enumerate(zip(passages, Ws)):
+            Y = W[:, self.chan_sleeper]
+            for e, q in rolls:
+                Y = Y + q[0] * U[ip][:, self.chan_sleeper] * self.roll_coefficient[None, :]
+            Y = Y * gain[None, :]
             shift = np.zeros(self.n_channels)
             for e, q in chan:
                 if hasattr(e, "shift"):
