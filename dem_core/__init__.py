@@ -114,6 +114,17 @@ arrays ``i, j, point, normal_force, shear_force, overlap`` for force chains.
 Bad input raises :class:`DemInputError` (a ``ValueError``) with a one-line
 message.
 """
+import os as _os
+
+import numba as _numba
+
+# The step loop launches several short parallel regions per step; OpenMP's
+# launch latency is far lower than TBB's on a busy machine, so prefer it
+# unless the user chose a layer (it only matters before the first launch).
+if "NUMBA_THREADING_LAYER" not in _os.environ and \
+        "NUMBA_THREADING_LAYER_PRIORITY" not in _os.environ:
+    _numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
 from .clumps import ClumpTemplate, ballast_stone_template, clump_template, union_mass_properties
 from .errors import DemInputError
 from .energy import EnergyTracker

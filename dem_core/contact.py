@@ -37,7 +37,6 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 
 from .geometry import PLANE, closest_point
 from .materials import (LAW_BETA_N, LAW_BETA_S, LAW_EC, LAW_KN, LAW_KR_FACTOR, LAW_KS,

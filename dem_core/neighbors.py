@@ -40,11 +40,30 @@ def build_half_list(x, r, body, skin, lo, hi):
     for i in range(n):
         rmax = max(rmax, r[i])
     cs = 2.0 * rmax + skin
+    # grid over the particles' bounding box (within the domain), with at
+    # most ~8 cells per sphere so that sparse systems do not pay for space
+    glo = np.empty(3)
+    ghi = np.empty(3)
+    for d in range(3):
+        a = np.inf
+        b = -np.inf
+        for i in range(n):
+            a = min(a, x[i, d])
+            b = max(b, x[i, d])
+        glo[d] = max(lo[d], a) if a < hi[d] else lo[d]
+        ghi[d] = min(hi[d], b) if b > lo[d] else hi[d]
+        if ghi[d] - glo[d] < cs:
+            ghi[d] = glo[d] + cs
     nc = np.empty(3, dtype=np.int64)
     inv_cs = np.empty(3)
-    for d in range(3):
-        nc[d] = max(1, min(int((hi[d] - lo[d]) / cs), 1024))
-        inv_cs[d] = nc[d] / (hi[d] - lo[d])
+    while True:
+        for d in range(3):
+            nc[d] = max(1, min(int((ghi[d] - glo[d]) / cs), 1024))
+            inv_cs[d] = nc[d] / (ghi[d] - glo[d])
+        if nc[0] * nc[1] * nc[2] <= 8 * n + 64:
+            break
+        cs *= 1.25
+    lo = glo
     ncell = nc[0] * nc[1] * nc[2]
     cell = np.empty(n, dtype=np.int64)
     cc = np.empty((n, 3), dtype=np.int64)

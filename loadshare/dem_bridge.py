@@ -25,12 +25,20 @@ Model
   ``settle_ratio`` (the paper's 1e-4 criterion, relaxed by default to 1e-3
   for speed), then the sleeper is lowered onto the bed and settled again
   under its own weight plus the first sample of the load history (so the
-  load phase starts from equilibrium, without a step).
+  load phase starts from equilibrium, without a step).  A freshly poured
+  bed compacts plastically on its first loading far more than a
+  trafficked one, so ``precondition_cycles`` load cycles
+  ``P = P_0 + (P_max - P_0) sin^2(pi t / T)`` (``T`` =
+  ``precondition_period_s``) are applied and the bed re-settled before the
+  measured history; their settlement is reported, not included in the
+  output displacement.
 * Sleeper: a rigid :class:`dem_core.BoxSleeper` covering the box (minus a
   clearance smaller than any grain radius), mass ``sleeper_mass_kg`` (the
   slice's share of a sleeper), guided vertically and driven by the force
   ``F(t) = -load_fraction * P(t)`` (N, downward), ``P`` the rail-seat load,
-  so ``M dv/dt = F(t) + F_contacts - M g``.
+  so ``M dv/dt = F(t) + F_contacts - M g``; negative (tensile) readings
+  of ``P`` are taken as zero (``clip_tension``): the slice is not held
+  down by a rail, and a pull larger than its weight would lift it off.
 * ``load_fraction``: the slice carries the share of the rail-seat load
   that falls on its footprint, ``A_slice / A_half_sleeper``, with the half
   sleeper's bearing area ``half_sleeper_bearing_area_m2`` (type II
@@ -113,6 +121,9 @@ class BallastBedConfig:
     settle_max_s: float = 3.0             # simulated seconds of settling at most
     settle_damping: float = 0.7           # PFC local damping while settling
     dynamic_damping: float = 0.0          # local damping under the load
+    clip_tension: bool = True             # negative rail-seat loads taken as 0
+    precondition_cycles: int = 3          # sin^2 load cycles to the peak before the history
+    precondition_period_s: float = 0.1    # duration of one preconditioning cycle (s)
     seed: int = 1
     threads: int | None = None            # numba threads (default: 1 below 4000 grains)
     vtk_dir: str | None = None            # write a VTK series here
@@ -137,6 +148,10 @@ class BallastBedConfig:
             raise InputError("must be < 0.5", key="grain_size_spread")
         if not self.porosity < 1:
             raise InputError("must be < 1", key="porosity")
+        if not (isinstance(self.precondition_cycles, int) and self.precondition_cycles >= 0):
+            raise InputError("must be a whole number >= 0", key="precondition_cycles")
+        if not self.precondition_period_s > 0:
+            raise InputError("must be positive", key="precondition_period_s")
         for name in ("beta_n", "beta_s", "settle_damping", "dynamic_damping"):
             v = getattr(self, name)
             if not 0 <= v < 1:
@@ -259,6 +274,10 @@ def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = 
     keep = t_in <= t_in[0] + cfg.max_duration_s
     t_load = t_in[keep] - t_in[0]
     p_load = f_in[keep]
+    if cfg.clip_tension:
+        # a rail seat only pushes: negative readings (offsets, rail uplift
+        # between bogies) would pull a free slice off the bed
+        p_load = np.maximum(p_load, 0.0)
     if t_load.size < 2:
         raise InputError("load history is shorter than two samples after the cut",
                          key="max_duration_s")
@@ -307,15 +326,23 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h):
     bed_top = float(np.max(x[:, 2] + sim.radii))
     half = cfg.sleeper_half_extents
     frac = cfg.effective_load_fraction
-    clock = {"t0": math.inf}
+    clock = {"t0": math.inf, "c0": math.inf}
+    p_first = float(p_load[0])
+    p_peak = float(np.max(p_load))
+    period = cfg.precondition_period_s
 
     def force(t):
         t = np.asarray(t, dtype=float)
         rel = t - clock["t0"]
         val = -frac * np.interp(rel, t_load, p_load, left=0.0, right=float(p_load[-1]))
-        # before the load phase (settling) the sleeper carries the first
-        # load sample, so the history starts from equilibrium, not a jump
-        return np.where(rel >= 0.0, val, -frac * float(p_load[0]))
+        # before the load phase the sleeper carries the first load sample
+        # (so the history starts from equilibrium, not a jump), plus the
+        # preconditioning cycles when they run
+        c = t - clock["c0"]
+        cyc = np.where((c >= 0) & (c < cfg.precondition_cycles * period),
+                       np.sin(np.pi * np.clip(c, 0, None) / period) ** 2, 0.0)
+        pre = -frac * (p_first + (p_peak - p_first) * cyc)
+        return np.where(rel >= 0.0, val, pre)
 
     sleeper = dc.BoxSleeper((0.5 * cfg.box_x_m, 0.5 * cfg.box_y_m, bed_top + 1e-4 + half[2]),
                             half, ballast, mass=cfg.sleeper_mass_kg, force=force,
@@ -323,16 +350,28 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h):
     sim.add_sleeper(sleeper)
     # the unbalanced-force ratio covers the grains only: also wait until the
     # sleeper rests on the bed (carries its weight and the preload, ~still)
-    support = cfg.sleeper_mass_kg * 9.81 + frac * float(p_load[0])
-    done = 0
-    while True:
-        sim.run(steps=500, dt=dt)
-        done += 500
-        ratio2 = sim.unbalanced_force_ratio()
-        rests = (abs(float(sleeper.velocity_now[2])) < 1e-4
-                 and abs(float(sleeper.contact_force[2]) - support) < 0.05 * support)
-        if (ratio2 <= cfg.settle_ratio and rests) or done >= max_steps // 2:
-            break
+    support = cfg.sleeper_mass_kg * 9.81 + frac * p_first
+
+    def settle_sleeper(limit):
+        done = 0
+        while True:
+            sim.run(steps=500, dt=dt)
+            done += 500
+            ratio = sim.unbalanced_force_ratio()
+            rests = (abs(float(sleeper.velocity_now[2])) < 1e-4
+                     and abs(float(sleeper.contact_force[2]) - support) < 0.05 * support)
+            if (ratio <= cfg.settle_ratio and rests) or done >= limit:
+                return ratio
+
+    ratio2 = settle_sleeper(max_steps // 2)
+    z_poured = float(sleeper.position[2])
+    if cfg.precondition_cycles > 0:
+        # a trafficked bed: a few load cycles to the history's peak take out
+        # the first-loading compaction of the freshly poured grains
+        clock["c0"] = float(sim.time)
+        sim.run(steps=int(math.ceil(cfg.precondition_cycles * period / dt)), dt=dt)
+        ratio2 = settle_sleeper(max_steps // 2)
+    precondition_settlement = z_poured - float(sleeper.position[2])
     settle_s = float(sim.time)
     settle_wall = _time.perf_counter() - wall0
 
@@ -429,6 +468,8 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h):
         "load_fraction": frac,
         "settle_time_s": settle_s,
         "settle_unbalanced_ratio": float(ratio2),
+        "precondition_cycles": int(cfg.precondition_cycles),
+        "precondition_settlement_m": float(precondition_settlement),
         "settle_unbalanced_ratio_before_sleeper": float(ratio1),
         "energy_closure": float(closure),
         "wall_time_settle_s": settle_wall,

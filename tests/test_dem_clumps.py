@@ -90,7 +90,7 @@ def test_free_asymmetric_clump_conserves_angular_momentum():
         return [(I[1] - I[2]) * wb[1] * wb[2] / I[0], (I[2] - I[0]) * wb[2] * wb[0] / I[1],
                 (I[0] - I[1]) * wb[0] * wb[1] / I[2]]
 
-    ref = solve_ivp(euler, (0, n * dt), wb0, rtol=1e-11, atol=1e-12).y[:, -1]
+    ref = solve_ivp(euler, (0, n * dt), wb0, method="DOP853", rtol=1e-11, atol=1e-12).y[:, -1]
     ekin = []
     for _ in range(10):
         sim.run(steps=n // 10, dt=dt)

@@ -14,10 +14,7 @@ def _cp(wall, x):
 
 
 def test_closest_points_of_each_shape():
-    m = None
-
-    class M:  # geometry only needs params()
-        pass
+    m = None   # geometry only needs params(), not a material
     d, *n_cp = _cp(PlaneWall((0, 0, 1), (0, 0, 2), m), (3, 4, 1.5))
     assert d == pytest.approx(0.5) and np.allclose(n_cp[:3], (0, 0, 1))
     rect = RectWall((0, 0, 0), (0, 0, 1), (1, 0, 0), 1.0, 2.0, m)

@@ -29,12 +29,15 @@ def add_arguments(parser) -> None:
                         help="simulated seconds of the load history (default 1.0)")
     parser.add_argument("--start", type=float, default=None,
                         help="start, s after the passage window start (default: 0.1 s "
-                             "before the first wheel)")
+                             "before the load first rises)")
     parser.add_argument("--depth", type=float, default=None,
                         help="accelerometer depth below the sleeper (m; default: sensors.csv)")
     parser.add_argument("--bed-depth", type=float, default=0.35, help="ballast depth (m)")
     parser.add_argument("--grain", type=float, default=0.045, help="mean grain diameter (m)")
     parser.add_argument("--box", type=float, default=0.30, help="plan size of the slice (m)")
+    parser.add_argument("--rolling", type=float, default=0.15,
+                        help="rolling friction coefficient standing in for grain angularity "
+                             "(default 0.15)")
     parser.add_argument("--settle-max", type=float, default=3.0,
                         help="simulated seconds of settling at most (default 3)")
     parser.add_argument("--threads", type=int, default=None, help="numba threads")
@@ -60,7 +63,13 @@ def run(args) -> int:
     wt = np.asarray(h["wheel_times_s"], dtype=float)
     start = args.start
     if start is None:
-        start = max(float(t[0]), float(wt[0]) - 0.1) if len(wt) else float(t[0])
+        # 0.1 s before the load first rises (bogie axles are too close for
+        # every wheel to stand out as a peak, so do not rely on wt[0])
+        up = np.nonzero(p > 0.1 * np.nanmax(p))[0]
+        first = float(t[up[0]]) if len(up) else float(t[0])
+        if len(wt):
+            first = min(first, float(wt[0]))
+        start = max(float(t[0]), first - 0.1)
     m = (t >= start) & (t <= start + args.duration)
     if m.sum() < 2:
         raise InputError(f"no rail-seat load samples between {start:.3f} s and "
@@ -71,7 +80,7 @@ def run(args) -> int:
     cfg = BallastBedConfig(box_x_m=args.box, box_y_m=args.box, bed_depth_m=args.bed_depth,
                            grain_diameter_m=args.grain, accelerometer_depth_m=depth,
                            max_duration_s=args.duration, seed=args.seed, threads=args.threads,
-                           settle_max_s=args.settle_max,
+                           settle_max_s=args.settle_max, mu_rolling=args.rolling,
                            vtk_dir=None if args.no_vtk else str(out / "vtk"),
                            progress=not args.quiet)
     sim = simulate_ballast_bed(t[m], p[m], cfg)
