@@ -102,7 +102,7 @@ class BallastBedConfig:
     kn_N_m: float = 5.0e7                 # Table 4
     ks_N_m: float = 5.0e7                 # Table 4
     mu: float = 0.55                      # Table 4
-    mu_rolling: float = 0.15              # stands in for grain angularity
+    mu_rolling: float = 0.4               # stands in for grain angularity
     beta_n: float = 0.2                   # normal critical damping ratio (Eq. 11)
     beta_s: float = 0.2                   # shear critical damping ratio (Eq. 12)
     porosity: float = 0.42                # used to size the fill

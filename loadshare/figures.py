@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .models import gaussian_sharing, paper_gaussian  # noqa: E402
+from .models import paper_gaussian, winkler_deflection  # noqa: E402
 
 
 def to_png_base64(fig) -> str:
@@ -73,8 +73,13 @@ def single_ratios(res):
     if m3 and "a" in m3:
         ax.plot(to_idx, paper_gaussian(xx, m3["a"], m3["b_m"], m3["x0_m"], m3["c_pct"]), "g--", lw=1,
                 label="Eq. 3")
-    ax.set_ylabel("load sharing ratio [%]")
-    ax.set_title(f"Single axle: {js['reduced']} ({', '.join(js['reduced_sleepers'])})")
+    return _finish_ratios(fig, ax, "load sharing ratio [%]",
+                          f"Single axle: {js['reduced']} ({', '.join(js['reduced_sleepers'])})")
+
+
+def _finish_ratios(fig, ax, ylabel, title):
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3, axis="y")
     return fig
@@ -88,11 +93,7 @@ def dual_ratios(res):
     for key, mk, col in (("paper", "o", "tab:red"), ("direct", "s", "tab:purple")):
         if key in js:
             ax.plot(x, js[key]["ratio_pct"], mk, color=col, label=js[key]["method"], ms=5)
-    ax.set_ylabel("load sharing ratio [%] (200 % total)")
-    ax.set_title(f"Dual axle: {js['reduced']}")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, axis="y")
-    return fig
+    return _finish_ratios(fig, ax, "load sharing ratio [%] (200 % total)", f"Dual axle: {js['reduced']}")
 
 
 def influence_line(res):
@@ -102,11 +103,9 @@ def influence_line(res):
     ax.plot(line.nodes_m, 1e3 * 1e5 * line.g, "b-", label="deconvolved from all axles")
     w = res.models.get("winkler")
     if w:
-        b = w["beta_1_m"]
-        x = line.nodes_m
-        # one rail carries half of the axle: w = (P/2) beta/(2u) e^{-b|x|}(cos + sin)
-        z = 0.5 * 1e5 * b / (2 * w["u_N_m2"]) * np.exp(-b * np.abs(x)) * (np.cos(b * np.abs(x)) + np.sin(b * np.abs(x)))
-        ax.plot(x, 1e3 * z, "k--", lw=1, label=f"Winkler, u = {w['u_N_m2'] / 1e6:.0f} MN/m2")
+        # one rail carries half of the axle
+        z = winkler_deflection(line.nodes_m, Q=0.5e5, u=w["u_N_m2"], EI=w["EI_Nm2"])
+        ax.plot(line.nodes_m, 1e3 * z, "k--", lw=1, label=f"Winkler, u = {w['u_N_m2'] / 1e6:.0f} MN/m2")
     ax.set_xlabel("distance of the sleeper behind the axle [m]")
     ax.set_ylabel("displacement per 100 kN [mm]")
     ax.legend(fontsize=7)

@@ -35,9 +35,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--bed-depth", type=float, default=0.35, help="ballast depth (m)")
     parser.add_argument("--grain", type=float, default=0.045, help="mean grain diameter (m)")
     parser.add_argument("--box", type=float, default=0.30, help="plan size of the slice (m)")
-    parser.add_argument("--rolling", type=float, default=0.15,
+    parser.add_argument("--rolling", type=float, default=0.4,
                         help="rolling friction coefficient standing in for grain angularity "
-                             "(default 0.15)")
+                             "(default 0.4)")
     parser.add_argument("--settle-max", type=float, default=3.0,
                         help="simulated seconds of settling at most (default 3)")
     parser.add_argument("--threads", type=int, default=None, help="numba threads")
