@@ -230,6 +230,7 @@ class ShareResult:
     rail_seat: list
     models: dict
     config: ShareConfig
+    boot: dict = field(default_factory=dict)  #: key -> ratios.BootstrapResult of ``ratio_pct``
 
     def to_json(self) -> dict:
         return {
@@ -303,7 +304,10 @@ def compute_sharing(tree, cfg: ShareConfig | None = None, passages=None) -> Shar
                 dual[key]["method"] = text
                 dual[key]["n_bogies"] = int(sum(len(r) for r in per_passage))
     applied = list(data[0].applied) if data else []
-    res = ShareResult(single, dual, passages, applied, line, data, [], {}, cfg)
+    boots = {"single": b_single}
+    if bogie_m is not None:
+        boots["dual"] = b_dual
+    res = ShareResult(single, dual, passages, applied, line, data, [], {}, cfg, boots)
     res.rail_seat = rail_seat_check(tree, res, sleepers)
     from .track_models import fit_models  # models need the sharing result; no cycle
 
@@ -373,40 +377,19 @@ def rail_seat_check(tree, res: ShareResult, sleepers) -> list:
     return out
 
 
-def compare(a: ShareResult | dict, b: ShareResult | dict, cfg: ShareConfig | None = None) -> dict:
-    """The paper's "Difference" rows (B minus A) for single and dual, with intervals."""
+def compare(a: ShareResult, b: ShareResult) -> dict:
+    """The paper's "Difference" rows (B minus A) for single and dual, with 95 % intervals.
+
+    The two campaigns are independent samples, so the interval comes from
+    the replicate-by-replicate difference of their bootstraps
+    (:func:`loadshare.ratios.difference_row`); both need the same ``n_boot``.
+    """
     out = {}
-    ja = a.to_json() if isinstance(a, ShareResult) else a
-    jb = b.to_json() if isinstance(b, ShareResult) else b
-    ra = a if isinstance(a, ShareResult) else None
-    rb = b if isinstance(b, ShareResult) else None
     for key in ("single", "dual"):
-        if "ratio_pct" not in ja.get(key, {}) or "ratio_pct" not in jb.get(key, {}):
+        if key not in a.boot or key not in b.boot:
             continue
-        diff = np.array(jb[key]["ratio_pct"]) - np.array(ja[key]["ratio_pct"])
-        row = {"sleepers": ja[key]["sleepers"], "difference_pct": [float(v) for v in diff]}
-        if ra is not None and rb is not None:
-            reps = []
-            for res in (ra, rb):
-                reps.append(_replicates(res, key))
-            d = reps[1] - reps[0]
-            lo, hi = np.percentile(d, [2.5, 97.5], axis=0)
-            row["ci95_pct"] = [[float(x), float(y)] for x, y in zip(lo, hi)]
-        out[key] = row
+        d = R.difference_row(a.boot[key], b.boot[key])
+        out[key] = {"sleepers": getattr(a, key)["sleepers"],
+                    "difference_pct": [float(v) for v in d.estimate],
+                    "ci95_pct": [[float(x), float(y)] for x, y in zip(d.low, d.high)]}
     return out
-
-
-def _replicates(res: ShareResult, key):
-    cfg = res.config
-    P = len(res.passages)
-    rng = np.random.default_rng(cfg.seed)
-    spacing = float(res.single["x_m"][3] - res.single["x_m"][2])
-    reps = []
-    for _ in range(cfg.n_boot):
-        w = np.bincount(rng.integers(0, P, P), minlength=P)
-        g = res.influence.solve(w)
-        if key == "single":
-            reps.append(_single_from_g(res.influence, g, spacing))
-        else:
-            reps.append(_dual_from_g(res.influence, g, spacing, res.dual["bogie_spacing_m"]))
-    return np.array(reps)
