@@ -24,13 +24,12 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from ._files import atomic_path
 from .errors import DemInputError
 
 FORMAT = "dem_core-checkpoint"
@@ -50,19 +49,6 @@ def _digest(arrays: dict) -> str:
         h.update(str(a.shape).encode())
         h.update(a.tobytes())
     return h.hexdigest()
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def save_checkpoint(sim, path, *, extra: dict | None = None) -> Path:
@@ -88,23 +74,10 @@ def save_checkpoint(sim, path, *, extra: dict | None = None) -> Path:
     meta = {"format": FORMAT, "version": VERSION, "time": float(sim.time),
             "step_count": int(sim.step_count), "arrays": sorted(arrays),
             "sha256": _digest(arrays), "extra": extra or {}}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            payload = dict(arrays)
-            payload["__meta__"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
-            np.savez(fh, **payload)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        _fsync_dir(path.parent)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    payload = dict(arrays)
+    payload["__meta__"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+    with atomic_path(path, fsync=True) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **payload)
     return path
 
 

@@ -24,14 +24,13 @@ Files are written to a temporary name and renamed (atomic).
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from ._files import atomic_path
 from .errors import DemInputError
 
 _VECTOR_VARS = {
@@ -235,22 +234,10 @@ def write_dataset(ds: xr.Dataset, path) -> Path:
     """Write ``ds`` to netCDF4 at ``path`` via a temporary file and rename,
     so that a crash never leaves a truncated file under the final name."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        encoding = {}
-        for name, var in ds.data_vars.items():
-            if var.dtype.kind == "f":
-                encoding[name] = {"zlib": True, "complevel": 1, "_FillValue": np.nan}
+    encoding = {name: {"zlib": True, "complevel": 1, "_FillValue": np.nan}
+                for name, var in ds.data_vars.items() if var.dtype.kind == "f"}
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
     return path
 
 

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import base64
 import os
-import tempfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from ._files import write_bytes
 from .errors import DemInputError
 
 _VTK_TYPES = {
@@ -47,22 +47,6 @@ _VTK_TYPES = {
     np.dtype("int64"): "Int64",
     np.dtype("uint64"): "UInt64",
 }
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def _as_vtk_array(values) -> np.ndarray:
@@ -167,7 +151,7 @@ def write_particles(path, positions, radii, point_data: dict | None = None,
         pdata[k] = v
     conn = np.arange(n, dtype=np.int64)
     xml = _polydata_xml(pos, verts=(conn, conn + 1), point_data=pdata, fmt=fmt)
-    _atomic_write_bytes(Path(path), xml)
+    write_bytes(Path(path), xml)
     return Path(path)
 
 
@@ -230,7 +214,7 @@ def write_contacts(path, positions, i, j, fn, *, point=None, fs=None, force=None
     for k, v in (cell_data or {}).items():
         cdata[k] = v
     xml = _polydata_xml(pts, lines=(conn, offs), cell_data=cdata, fmt=fmt)
-    _atomic_write_bytes(Path(path), xml)
+    write_bytes(Path(path), xml)
     return Path(path)
 
 
@@ -255,7 +239,7 @@ def write_polygons(path, polygons, cell_data: dict | None = None,
     offs = np.cumsum(sizes)
     conn = np.arange(pts.shape[0], dtype=np.int64)
     xml = _polydata_xml(pts, polys=(conn, offs), cell_data=cell_data or None, fmt=fmt)
-    _atomic_write_bytes(Path(path), xml)
+    write_bytes(Path(path), xml)
     return Path(path)
 
 
@@ -358,7 +342,7 @@ class PVDSeries:
         for t, part, f in self.entries:
             lines.append(f'<DataSet timestep="{t!r}" group="" part={quoteattr(part)} file={quoteattr(f)}/>\n')
         lines.append("</Collection>\n</VTKFile>\n")
-        _atomic_write_bytes(self.path, "".join(lines).encode("ascii"))
+        write_bytes(self.path, "".join(lines).encode("ascii"))
 
 
 class SimulationVTKWriter:

@@ -289,17 +289,10 @@ def html_section(result) -> str:
 
 def write_html(result, path):
     """A standalone HTML page holding :func:`html_section`, written atomically."""
-    import os
-    import tempfile
-    from pathlib import Path
-
-    path = Path(path)
     page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>loadshare loop</title>"
             "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
             "td,th{border:1px solid #ccc;padding:2px 6px}</style></head><body>"
             + html_section(result) + "</body></html>")
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=path.name + ".tmp-")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(page)
-    os.replace(tmp, path)
-    return path
+    from loadshare.atomic import write_text
+
+    return write_text(path, page)

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
+
 from ..errors import InputError
 from .textio import format_table
 
@@ -140,15 +142,8 @@ def _write_truth_nc(path, result) -> None:
 
 
 def _atomic_file(path: Path, writer) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        writer(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        writer(str(tmp))
 
 
 def write_campaign(result, out_dir, overwrite: bool = False) -> dict:
