@@ -74,16 +74,6 @@ class Passage:
     def speed_kmh(self) -> float:
         return self.speed_mps * 3.6
 
-    def axle_position_m(self, t, axle=None):
-        """Position x [m] of every axle (or one) at times ``t`` [s]."""
-        t = np.asarray(t, dtype=float)
-        k0 = 0
-        t_ref = self.axle_time_s[:, k0]  # time each axle is above sleeper k0
-        x0 = self.sleeper_x_m[k0]
-        if axle is None:
-            return x0 + self.direction * self.speed_mps * (t[None, :] - t_ref[:, None])
-        return x0 + self.direction * self.speed_mps * (t - t_ref[axle])
-
 
 # --------------------------------------------------------------------------- activity
 

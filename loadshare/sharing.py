@@ -41,10 +41,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import data_schema
+
 from . import ratios as R
+from .errors import InputError
 from .influence import PassageSamples, fit_influence, lowpass_zero_phase
 from .passages import Passage, get_passages
-from .sleepers import sleeper_channels, sleeper_displacement
+from .sleepers import sleeper_channels, sleeper_displacement, window
+from .track_models import fit_models
 
 SINGLE_LABELS = ["3'", "2'", "1", "2", "3"]
 DUAL_LABELS = ["6'", "5'", "1", "2", "3", "4", "5", "6"]
@@ -252,8 +256,6 @@ class ShareResult:
 
 def compute_sharing(tree, cfg: ShareConfig | None = None, passages=None) -> ShareResult:
     """Single and dual axle sharing ratios with bootstrap intervals over passages."""
-    from .errors import InputError
-
     cfg = cfg or ShareConfig()
     spacing = float(tree.attrs.get("track_sleeper_spacing_m", 0.6))
     sleepers = sleeper_channels(tree)
@@ -309,8 +311,6 @@ def compute_sharing(tree, cfg: ShareConfig | None = None, passages=None) -> Shar
         boots["dual"] = b_dual
     res = ShareResult(single, dual, passages, applied, line, data, [], {}, cfg, boots)
     res.rail_seat = rail_seat_check(tree, res, sleepers)
-    from .track_models import fit_models  # models need the sharing result; no cycle
-
     res.models = fit_models(tree, res)
     return res
 
@@ -333,8 +333,6 @@ def rail_seat_check(tree, res: ShareResult, sleepers) -> list:
     (one wheel), so its measured share of the wheel load under an axle above
     the sleeper is ``2 h(0)``; the displacement estimate is ``beta_1 / 100``.
     """
-    import data_schema
-
     sens = data_schema.sensors_frame(tree)
     loads = sens[sens["quantity"] == "rail_seat_load"]
     if loads.empty:
@@ -342,8 +340,6 @@ def rail_seat_check(tree, res: ShareResult, sleepers) -> list:
     labels = [s.label for s in sleepers]
     beta1 = res.single["ratio_pct"][SINGLE_LABELS.index("1")] / 100.0
     out = []
-    from .sleepers import window
-
     for ch, row in loads.iterrows():
         if str(row.get("status", "ok")) == "dead":
             continue
