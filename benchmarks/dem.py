@@ -299,7 +299,7 @@ def profile_dem_core(pos, lo, hi, threads: int, reps: int = 200) -> dict:
     internal kernels and state tuples; for diagnosis only)."""
     import numba
     from dem_core.contact import pair_forces, sphere_forces
-    from dem_core.integrate import kick_drift_spheres, kick_spheres
+    from dem_core.integrate import kick_drift_spheres
     from dem_core.stepper import boundary_reactions, rebuild
 
     numba.set_num_threads(threads)
@@ -315,7 +315,7 @@ def profile_dem_core(pos, lo, hi, threads: int, reps: int = 200) -> dict:
     x, v, w, f, t, fd, td, r, mat, me, inv_m, inv_i, body, x_ref, eacc = S
     (btype, bpar, bvel, bmat, bmode, bmass, bweight, btrack, bforce, bwork, bext,
      whist, wforce, wfn) = B
-    nb_start, nb_j, hist, pf, pti, ptj, pfn, tr_start, tr_k = NB
+    nb_start, nb_j, hist, pf, ptj, pfn, tr_start, tr_k, wc_start, wc_b = NB
 
     def timed(fn, k):
         fn()
@@ -326,22 +326,25 @@ def profile_dem_core(pos, lo, hi, threads: int, reps: int = 200) -> dict:
 
     out = {"step_s": step, "steps_between_rebuilds": rebuild_every,
            "list_pairs_per_sphere": len(nb_j) / len(r),
-           "contacts_per_sphere": 2 * float(np.count_nonzero(pfn)) / len(r)}
+           "contacts_per_sphere": 2 * float(np.count_nonzero(pfn)) / len(r),
+           "wall_candidates_per_sphere": len(wc_b) / len(r)}
     out["pair_forces_s"] = timed(lambda: pair_forces(x, v, w, r, mat, me, sim.table, nb_start,
-                                                     nb_j, hist, pf, pti, ptj, pfn, eacc, 0.0), reps)
+                                                     nb_j, hist, pf, ptj, pfn, f, t, eacc, 0.0),
+                                 reps)
     out["sphere_forces_walls_gather_s"] = timed(lambda: sphere_forces(
-        x, v, w, r, mat, me, body, sim.table, sim.gravity, nb_start, pf, pti, ptj, tr_start,
-        tr_k, btype, bpar, bvel, bmat, whist, wforce, wfn, f, t, fd, td, sim.local_damping,
-        eacc, 0.0), reps)
+        x, v, w, r, mat, me, body, sim.table, sim.gravity, pf, ptj, tr_start, tr_k,
+        wc_start, wc_b, btype, bpar, bvel, bmat, whist, wforce, wfn, f, t, fd, td,
+        sim.local_damping, eacc, 0.0), reps)
     react = np.zeros((len(btype), 3))
-    out["boundary_reactions_s"] = timed(lambda: boundary_reactions(wforce, btrack, react), reps)
+    out["boundary_reactions_s (moving walls only)"] = timed(lambda: boundary_reactions(wforce, btrack, react), reps)
     zero_f = np.zeros_like(f)
-    out["integration_s"] = timed(lambda: (kick_drift_spheres(x, v * 0, w * 0, zero_f, zero_f,
-                                                             zero_f, zero_f, inv_m, inv_i, body,
-                                                             x_ref, 0.0),
-                                          kick_spheres(v, w, zero_f, zero_f, zero_f, zero_f,
-                                                       inv_m, inv_i, body, 0.0)), reps)
-    out["neighbor_rebuild_s"] = timed(lambda: rebuild(S, NB, sim._skin(), sim.lo, sim.hi), 3)
+    # one sweep per step: previous second half kick, first half kick, drift
+    # (zero forces and velocities allocated once: the state does not move)
+    zero_v, zero_w = np.zeros_like(v), np.zeros_like(w)
+    out["integration_s"] = timed(lambda: kick_drift_spheres(
+        x, zero_v, zero_w, zero_f, zero_f, zero_f, zero_f, inv_m, inv_i, body, x_ref, 0.0, 2),
+        reps)
+    out["neighbor_rebuild_s"] = timed(lambda: rebuild(S, B, NB, sim._skin(), sim.lo, sim.hi), 3)
     out["rebuild_per_step_s"] = out["neighbor_rebuild_s"] / rebuild_every
     return out
 

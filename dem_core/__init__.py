@@ -78,8 +78,11 @@ a constant velocity.
 
 Neighbour search: cell lists, a half Verlet list with skin (default 0.3
 mean radius), rebuilt when some sphere moved more than ``skin/2``; contact
-history is carried across rebuilds.  Forces are summed per sphere in a
-fixed order (no atomics), so results do not depend on the thread count.
+history is carried across rebuilds.  Each build also lists, per sphere, the
+walls it can reach before the next build (every moving boundary, fixed ones
+closer than the skin), so the force pass only tests those.  Forces are
+summed per sphere in a fixed order (no atomics), so results do not depend
+on the thread count.
 Systems under 4000 spheres run on one thread (``threads=`` overrides).
 
 Energy (Eqs. 15-23, :class:`dem_core.energy.EnergyTracker`)::

@@ -101,7 +101,6 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
     s0 -= ks * vt0 * dt
     s1 -= ks * vt1 * dt
     s2 -= ks * vt2 * dt
-    cs = 2.0 * table[a, b, LAW_BETA_S] * math.sqrt(mc * ks)
     lim = mu * fn if fn > 0.0 else 0.0
     ss = s0 * s0 + s1 * s1 + s2 * s2
     vtt = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
@@ -120,6 +119,7 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
         d1 = 0.0
         d2 = 0.0
     else:
+        cs = 2.0 * table[a, b, LAW_BETA_S] * math.sqrt(mc * ks)
         d0 = -cs * vt0
         d1 = -cs * vt1
         d2 = -cs * vt2
@@ -176,17 +176,25 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
 
 
 @nb.njit(parallel=True, cache=True, fastmath=_FAST)
-def pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, pti, ptj, pfn, eacc, dt):
+def pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, ptj, pfn, f, t, eacc, dt):
     """Sphere-sphere contacts of the half list.  For slot k (pair i<j) writes
-    the force on i ``pf[k]``, torques ``pti[k]`` on i and ``ptj[k]`` on j
-    (about the sphere centres) and the normal spring force ``pfn[k]``; the
-    pair's dissipation goes to ``eacc[i]``."""
+    the force on i ``pf[k]``, the torque on j ``ptj[k]`` (about its centre)
+    and the normal spring force ``pfn[k]``; the pair's dissipation goes to
+    ``eacc[i]``.  ``f[i]``, ``t[i]`` receive the sums over i's own slots (in
+    slot order); :func:`sphere_forces` adds the transposed slots and the rest,
+    so every sphere's total is summed in one fixed order."""
     n = len(r)
     for i in nb.prange(n):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         xi2 = x[i, 2]
         ri = r[i]
+        sf0 = 0.0
+        sf1 = 0.0
+        sf2 = 0.0
+        st0 = 0.0
+        st1 = 0.0
+        st2 = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
             d0 = xi0 - x[j, 0]
@@ -199,7 +207,6 @@ def pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, pti, ptj, 
                     pfn[k] = 0.0
                     for c in range(3):
                         pf[k, c] = 0.0
-                        pti[k, c] = 0.0
                         ptj[k, c] = 0.0
                     for c in range(NHIST):
                         hist[k, c] = 0.0
@@ -234,39 +241,42 @@ def pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, pti, ptj, 
             c0 = n1 * f2 - n2 * f1
             c1 = n2 * f0 - n0 * f2
             c2 = n0 * f1 - n1 * f0
-            pti[k, 0] = -ai * c0 + m0
-            pti[k, 1] = -ai * c1 + m1
-            pti[k, 2] = -ai * c2 + m2
+            sf0 += f0
+            sf1 += f1
+            sf2 += f2
+            st0 += -ai * c0 + m0
+            st1 += -ai * c1 + m1
+            st2 += -ai * c2 + m2
             ptj[k, 0] = -aj * c0 - m0
             ptj[k, 1] = -aj * c1 - m1
             ptj[k, 2] = -aj * c2 - m2
             pfn[k] = fns
+        f[i, 0] = sf0
+        f[i, 1] = sf1
+        f[i, 2] = sf2
+        t[i, 0] = st0
+        t[i, 1] = st1
+        t[i, 2] = st2
 
 
 @nb.njit(parallel=True, cache=True, fastmath=_FAST)
-def sphere_forces(x, v, w, r, mat, me, body, table, gravity, nb_start, pf, pti, ptj,
-                  tr_start, tr_k, btype, bpar, bvel, bmat, whist, wforce, wfn,
+def sphere_forces(x, v, w, r, mat, me, body, table, gravity, pf, ptj, tr_start, tr_k,
+                  wc_start, wc_b, btype, bpar, bvel, bmat, whist, wforce, wfn,
                   f, t, fd, td, alpha, eacc, dt):
-    """Total force and torque on every sphere: gathered pair forces (own
-    slots then transposed slots, a fixed order), boundary contacts and, for
-    free spheres, gravity and PFC local damping
+    """Total force and torque on every sphere: the own-slot sums left in
+    ``f``, ``t`` by :func:`pair_forces`, then the transposed slots (a fixed
+    order), contacts with the candidate boundaries ``wc_b[wc_start[i]:
+    wc_start[i+1]]`` (ascending; see :func:`dem_core.neighbors.wall_candidates`)
+    and, for free spheres, gravity and PFC local damping
     ``F_d = -alpha |F| sign(v)`` per component (also on the torque)."""
     n = len(r)
-    nw = len(btype)
     for i in nb.prange(n):
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        t0 = 0.0
-        t1 = 0.0
-        t2 = 0.0
-        for k in range(nb_start[i], nb_start[i + 1]):
-            f0 += pf[k, 0]
-            f1 += pf[k, 1]
-            f2 += pf[k, 2]
-            t0 += pti[k, 0]
-            t1 += pti[k, 1]
-            t2 += pti[k, 2]
+        f0 = f[i, 0]
+        f1 = f[i, 1]
+        f2 = f[i, 2]
+        t0 = t[i, 0]
+        t1 = t[i, 1]
+        t2 = t[i, 2]
         for m in range(tr_start[i], tr_start[i + 1]):
             k = tr_k[m]
             f0 -= pf[k, 0]
@@ -279,7 +289,8 @@ def sphere_forces(x, v, w, r, mat, me, body, table, gravity, nb_start, pf, pti, 
         xi1 = x[i, 1]
         xi2 = x[i, 2]
         ri = r[i]
-        for b in range(nw):
+        for qw in range(wc_start[i], wc_start[i + 1]):
+            b = wc_b[qw]
             if btype[b] == PLANE:
                 # fast path for the commonest boundary
                 n0 = bpar[b, 3]

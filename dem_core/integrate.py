@@ -36,8 +36,10 @@ NCHUNK = 64
 
 
 @nb.njit(parallel=True, cache=True)
-def kick_drift_spheres(x, v, w, f, t, fd, td, inv_m, inv_i, body, x_ref, dt):
-    """First half kick and drift of free spheres; returns max |x - x_ref|^2."""
+def kick_drift_spheres(x, v, w, f, t, fd, td, inv_m, inv_i, body, x_ref, dt, kicks=1):
+    """First half kick and drift of free spheres; returns max |x - x_ref|^2.
+    ``kicks=2`` first applies the previous step's second half kick (the same
+    forces, added separately, so the arithmetic is that of two sweeps)."""
     n = len(inv_m)
     hdt = 0.5 * dt
     cmax = np.zeros(NCHUNK)
@@ -51,8 +53,9 @@ def kick_drift_spheres(x, v, w, f, t, fd, td, inv_m, inv_i, body, x_ref, dt):
             im = inv_m[i]
             ii = inv_i[i]
             for d in range(3):
-                v[i, d] += hdt * (f[i, d] + fd[i, d]) * im
-                w[i, d] += hdt * (t[i, d] + td[i, d]) * ii
+                for _ in range(kicks):
+                    v[i, d] += hdt * (f[i, d] + fd[i, d]) * im
+                    w[i, d] += hdt * (t[i, d] + td[i, d]) * ii
                 x[i, d] += dt * v[i, d]
             e0 = x[i, 0] - x_ref[i, 0]
             e1 = x[i, 1] - x_ref[i, 1]

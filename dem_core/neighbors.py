@@ -14,6 +14,13 @@ new slot (matching partner ids), so contacts persist across rebuilds.
 :func:`build_transpose` gives, for each sphere ``j``, the slots in which it
 is the second partner; forces are then gathered per sphere in a fixed order,
 which makes the result independent of the number of threads.
+
+:func:`wall_candidates` lists, per sphere, the boundaries it may touch before
+the next rebuild: every boundary that can move (sleepers, walls with a
+velocity) and every fixed one whose surface is closer than ``R + skin``.  The
+distance to a fixed surface changes by at most the sphere's displacement,
+which stays below ``skin / 2`` until the next rebuild, so no contact is
+missed; skipping the others only skips walls that exert no force.
 """
 from __future__ import annotations
 
@@ -21,6 +28,8 @@ import math
 
 import numba as nb
 import numpy as np
+
+from .geometry import closest_point
 
 
 @nb.njit(cache=True)
@@ -154,3 +163,50 @@ def build_transpose(start, partner, n):
             slots[fill[j]] = k
             fill[j] += 1
     return tstart, slots
+
+
+@nb.njit(cache=True)
+def _wall_scan(i, x, r, skin, btype, bpar, bvel, bmode, btrack, out, offset, write):
+    k = offset
+    for b in range(len(btype)):
+        moving = btrack[b] != 0 or bmode[b] != 0 or bvel[b, 0] != 0.0 \
+            or bvel[b, 1] != 0.0 or bvel[b, 2] != 0.0
+        if not moving:
+            dist = closest_point(btype[b], bpar[b], x[i, 0], x[i, 1], x[i, 2])[0]
+            if dist >= r[i] + skin:
+                continue
+        if write:
+            out[k] = b
+        k += 1
+    return k - offset
+
+
+@nb.njit(parallel=True, cache=True)
+def wall_candidates(x, r, skin, btype, bpar, bvel, bmode, btrack, whist, wforce, wfn):
+    """Per-sphere candidate boundaries (CSR ``start (n+1,), wall (K,)``,
+    ascending wall index) for the positions ``x`` of the neighbour build.
+    Contact state left on a non-candidate (only possible after a jump of more
+    than the skin in one step) is cleared, as the next force evaluation would."""
+    n = len(r)
+    nw = len(btype)
+    count = np.zeros(n + 1, dtype=np.int64)
+    for i in nb.prange(n):
+        count[i + 1] = _wall_scan(i, x, r, skin, btype, bpar, bvel, bmode, btrack,
+                                  count, 0, False)
+    for i in range(n):
+        count[i + 1] += count[i]
+    wall = np.empty(count[n], dtype=np.int64)
+    for i in nb.prange(n):
+        _wall_scan(i, x, r, skin, btype, bpar, bvel, bmode, btrack, wall, count[i], True)
+        q = count[i]
+        for b in range(nw):
+            if q < count[i + 1] and wall[q] == b:
+                q += 1
+                continue
+            if wfn[i, b] != 0.0:
+                wfn[i, b] = 0.0
+                for c in range(3):
+                    wforce[i, b, c] = 0.0
+                for c in range(whist.shape[2]):
+                    whist[i, b, c] = 0.0
+    return count, wall

@@ -17,6 +17,7 @@ from .energy import EnergyTracker, strain_energy
 from .errors import DemInputError
 from .materials import LAW_DEFINED, LAW_NCOL, ContactLaw, Material
 from .quaternion import quat_mul, random_quaternions
+from .neighbors import wall_candidates
 from .stepper import compute_forces, rebuild, run_steps
 from .walls import BoxSleeper, Wall
 
@@ -26,7 +27,10 @@ _CLUMP_KEYS = ("cx", "cv", "cq", "cL", "cf", "ct", "cfd", "ctd", "cm", "inv_cm",
                "c_start", "c_members", "local", "c_eloc")
 _BND_KEYS = ("type", "par", "vel", "mat", "mode", "mass", "weight", "track", "force", "work",
              "ext", "whist", "wforce", "wfn")
-_NB_KEYS = ("start", "j", "hist", "pf", "pti", "ptj", "pfn", "tr_start", "tr_k")
+#: neighbour arrays that are state (saved, restored); the kernels also get the
+#: wall candidates, derived from ``x_ref`` and rebuilt on restore
+_NB_STATE_KEYS = ("start", "j", "hist", "pf", "ptj", "pfn", "tr_start", "tr_k")
+_NB_KEYS = _NB_STATE_KEYS + ("wc_start", "wc_b")
 
 _INT = np.int64
 
@@ -61,8 +65,9 @@ def _empty_boundaries(n):
 
 def _empty_nb(n):
     return {"start": np.zeros(n + 1, _INT), "j": np.zeros(0, _INT), "hist": np.zeros((0, NHIST)),
-            "pf": np.zeros((0, 3)), "pti": np.zeros((0, 3)), "ptj": np.zeros((0, 3)),
-            "pfn": np.zeros(0), "tr_start": np.zeros(n + 1, _INT), "tr_k": np.zeros(0, _INT)}
+            "pf": np.zeros((0, 3)), "ptj": np.zeros((0, 3)),
+            "pfn": np.zeros(0), "tr_start": np.zeros(n + 1, _INT), "tr_k": np.zeros(0, _INT),
+            "wc_start": np.zeros(n + 1, _INT), "wc_b": np.zeros(0, _INT)}
 
 
 def _as_points(a, key):
@@ -401,7 +406,7 @@ class Simulation:
             pad = np.full(n + 1 - len(old["start"]), old["start"][-1], _INT)
             old["start"] = np.concatenate([old["start"], pad])
         S, C, B, NB = self._tuples()
-        self._set_nb(rebuild(S, NB, self._skin(), self.lo, self.hi))
+        self._set_nb(rebuild(S, B, NB, self._skin(), self.lo, self.hi))
         self.n_rebuilds += 1
         for b, wall in enumerate(self.walls):
             if isinstance(wall, BoxSleeper) and wall.force_driven:
@@ -749,10 +754,11 @@ class Simulation:
         reference, time and step count), keyed ``sphere_*``, ``clump_*``,
         ``boundary_*``, ``neighbor_*``, ..."""
         out = {}
-        for pre, store in (("sphere_", self._s), ("clump_", self._c), ("boundary_", self._b),
-                           ("neighbor_", self._nb)):
-            for k, val in store.items():
-                out[pre + k] = np.array(val, copy=True)
+        for pre, store, keys in (("sphere_", self._s, _SPHERE_KEYS), ("clump_", self._c, _CLUMP_KEYS),
+                                 ("boundary_", self._b, _BND_KEYS),
+                                 ("neighbor_", self._nb, _NB_STATE_KEYS)):
+            for k in keys:
+                out[pre + k] = np.array(store[k], copy=True)
         out["contact_table"] = self.table.copy()
         out["energy_baseline"] = self.energy.baseline_array()
         out["time"] = np.array(self.time)
@@ -766,7 +772,7 @@ class Simulation:
         """Restore a state from :meth:`state_arrays`.  The simulation must have
         the same materials and walls (in the same order) as the one saved."""
         need = [pre + k for pre, keys in (("sphere_", _SPHERE_KEYS), ("clump_", _CLUMP_KEYS),
-                                          ("boundary_", _BND_KEYS), ("neighbor_", _NB_KEYS))
+                                          ("boundary_", _BND_KEYS), ("neighbor_", _NB_STATE_KEYS))
                 for k in keys]
         missing = [k for k in need if k not in d]
         if missing:
@@ -776,7 +782,8 @@ class Simulation:
         if np.asarray(d["contact_table"]).shape != self.table.shape:
             raise DemInputError("saved state has a different number of materials", key="state")
         for pre, store, keys in (("sphere_", self._s, _SPHERE_KEYS), ("clump_", self._c, _CLUMP_KEYS),
-                                 ("boundary_", self._b, _BND_KEYS), ("neighbor_", self._nb, _NB_KEYS)):
+                                 ("boundary_", self._b, _BND_KEYS),
+                                 ("neighbor_", self._nb, _NB_STATE_KEYS)):
             for k in keys:
                 store[k] = np.ascontiguousarray(np.array(d[pre + k], copy=True))
         self.table = np.ascontiguousarray(np.array(d["contact_table"], dtype=float))
@@ -788,6 +795,19 @@ class Simulation:
         skin = float(d.get("skin", np.nan))
         self.skin = None if math.isnan(skin) else skin
         self._primed = bool(d.get("primed", True))
+        self._wall_candidates()
+
+    def _wall_candidates(self):
+        """Wall candidates of the neighbour build at ``x_ref`` (derived data:
+        which walls are skipped never changes a force)."""
+        s, b = self._s, self._b
+        n = len(s["r"])
+        if len(self._nb["start"]) != n + 1 or b["whist"].shape[:2] != (n, len(b["type"])):
+            self._primed = False            # inconsistent: the next run rebuilds
+            return
+        self._nb["wc_start"], self._nb["wc_b"] = wall_candidates(
+            s["x_ref"], s["r"], self._skin(), b["type"], b["par"], b["vel"], b["mode"],
+            b["track"], b["whist"], b["wforce"], b["wfn"])
 
 
 def _progress_bar(done, total, elapsed, t):

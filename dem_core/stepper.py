@@ -13,9 +13,15 @@ One step (velocity Verlet, forces at synchronous positions):
    ``W += (F_prev + F_new)/2 . dx_boundary`` (trapezoidal, Eq. 15's input);
 6. second half kicks.
 
+The second half kick of the free spheres is applied at the start of the next
+step, in the same sweep as its first kick and drift (one pass over the
+spheres instead of two; the additions are the same), and once after the last
+step, so the state between calls is that of the plain scheme.  Boundary
+reactions are only summed when some boundary moves.
+
 State is grouped in tuples: ``S`` spheres, ``C`` clumps, ``B`` boundaries,
-``NB`` neighbour list and per-contact arrays (reallocated on rebuilds, hence
-returned).
+``NB`` neighbour list, per-contact arrays and wall candidates (reallocated on
+rebuilds, hence returned).
 """
 from __future__ import annotations
 
@@ -25,26 +31,29 @@ import numpy as np
 from .contact import NHIST, pair_forces, sphere_forces
 from .integrate import (NCHUNK, clump_forces, kick_clumps, kick_drift_clumps,
                         kick_drift_spheres, kick_spheres)
-from .neighbors import build_half_list, build_transpose, carry_history
+from .neighbors import build_half_list, build_transpose, carry_history, wall_candidates
 
 
 @nb.njit(cache=True)
-def rebuild(S, NB, skin, lo, hi):
-    """New neighbour list for the current positions, history carried over."""
+def rebuild(S, B, NB, skin, lo, hi):
+    """New neighbour list and wall candidates for the current positions,
+    history carried over."""
     x = S[0]
     r = S[7]
     body = S[12]
     x_ref = S[13]
-    nb_start, nb_j, hist, pf, pti, ptj, pfn, tr_start, tr_k = NB
+    nb_start, nb_j, hist, pf, ptj, pfn, tr_start, tr_k, wc_start, wc_b = NB
+    (btype, bpar, bvel, bmat, bmode, bmass, bweight, btrack, bforce, bwork, bext,
+     whist, wforce, wfn) = B
     start, partner = build_half_list(x, r, body, skin, lo, hi)
     p = len(partner)
     nhist = np.zeros((p, NHIST))
     nfn = np.zeros(p)
     carry_history(nb_start, nb_j, hist, pfn, start, partner, nhist, nfn)
     ts, tk = build_transpose(start, partner, len(r))
+    ws, wb = wall_candidates(x, r, skin, btype, bpar, bvel, bmode, btrack, whist, wforce, wfn)
     x_ref[:, :] = x
-    return (start, partner, nhist, np.zeros((p, 3)), np.zeros((p, 3)), np.zeros((p, 3)),
-            nfn, ts, tk)
+    return (start, partner, nhist, np.zeros((p, 3)), np.zeros((p, 3)), nfn, ts, tk, ws, wb)
 
 
 @nb.njit(parallel=True, cache=True)
@@ -87,10 +96,10 @@ def compute_forces(S, C, B, NB, table, gravity, alpha, dt):
     cx, cv, cq, cL, cf, ct, cfd, ctd, cm, inv_cm, inv_ip, c_start, c_members, local, c_eloc = C
     (btype, bpar, bvel, bmat, bmode, bmass, bweight, btrack, bforce, bwork, bext,
      whist, wforce, wfn) = B
-    nb_start, nb_j, hist, pf, pti, ptj, pfn, tr_start, tr_k = NB
-    pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, pti, ptj, pfn, eacc, dt)
-    sphere_forces(x, v, w, r, mat, me, body, table, gravity, nb_start, pf, pti, ptj,
-                  tr_start, tr_k, btype, bpar, bvel, bmat, whist, wforce, wfn,
+    nb_start, nb_j, hist, pf, ptj, pfn, tr_start, tr_k, wc_start, wc_b = NB
+    pair_forces(x, v, w, r, mat, me, table, nb_start, nb_j, hist, pf, ptj, pfn, f, t, eacc, dt)
+    sphere_forces(x, v, w, r, mat, me, body, table, gravity, pf, ptj, tr_start, tr_k,
+                  wc_start, wc_b, btype, bpar, bvel, bmat, whist, wforce, wfn,
                   f, t, fd, td, alpha, eacc, dt)
     if len(cm) > 0:
         clump_forces(cx, cv, cq, cL, cm, inv_ip, c_start, c_members, x, f, t, gravity,
@@ -113,6 +122,10 @@ def run_steps(nsteps, S, C, B, NB, table, gravity, alpha, dt, skin, lo, hi, driv
     half_skin2 = 0.25 * skin * skin
     nrebuild = 0
     hdt = 0.5 * dt
+    moving = False
+    for b in range(nw):
+        if btrack[b] != 0:
+            moving = True
     for s in range(nsteps):
         for b in range(nw):
             if bmode[b] == 1:
@@ -126,15 +139,18 @@ def run_steps(nsteps, S, C, B, NB, table, gravity, alpha, dt, skin, lo, hi, driv
             for d in range(3):
                 shift[b, d] = bvel[b, d] * dt
                 bpar[b, d] += shift[b, d]
-        d2 = kick_drift_spheres(x, v, w, f, t, fd, td, inv_m, inv_i, body, x_ref, dt)
+        # the previous step's second half kick of the spheres is done here
+        d2 = kick_drift_spheres(x, v, w, f, t, fd, td, inv_m, inv_i, body, x_ref, dt,
+                                1 if s == 0 else 2)
         if len(cm) > 0:
             d2 = max(d2, kick_drift_clumps(cx, cv, cq, cL, cf, ct, cfd, ctd, inv_cm, inv_ip,
                                            c_start, c_members, local, x, v, w, x_ref, dt))
         if d2 > half_skin2:
-            NB = rebuild(S, NB, skin, lo, hi)
+            NB = rebuild(S, B, NB, skin, lo, hi)
             nrebuild += 1
         compute_forces(S, C, B, NB, table, gravity, alpha, dt)
-        boundary_reactions(wforce, btrack, react)
+        if moving:
+            boundary_reactions(wforce, btrack, react)
         for b in range(nw):
             if btrack[b] == 0:
                 continue
@@ -147,8 +163,9 @@ def run_steps(nsteps, S, C, B, NB, table, gravity, alpha, dt, skin, lo, hi, driv
                 bext[b, 2] = drive[s, b, 2]
                 a = (bext[b, 2] - bforce[b, 2]) / bmass[b] + bweight[b] * gravity[2]
                 bvel[b, 2] += hdt * a
-        kick_spheres(v, w, f, t, fd, td, inv_m, inv_i, body, dt)
         if len(cm) > 0:
             kick_clumps(cx, cv, cq, cL, cf, ct, cfd, ctd, inv_cm, inv_ip, c_start, c_members,
                         local, x, v, w, dt)
+    if nsteps > 0:
+        kick_spheres(v, w, f, t, fd, td, inv_m, inv_i, body, dt)
     return NB, nrebuild
