@@ -243,12 +243,7 @@ def superpose(rail: DiscreteRail, passage: TrainPassage, columns) -> np.ndarray:
         raise RatioInputError(f"columns must be ({rail.n_dof}, r), got {cols.shape}")
     out = np.zeros((passage.n_samples, cols.shape[1]))
     lo, hi = rail.x_nodes[0], rail.x_nodes[-1]
-    n_ax = passage.axle_offsets_m.size
-    start = np.empty(n_ax, dtype=np.int64)
-    stop = np.empty(n_ax, dtype=np.int64)
-    for a in range(n_ax):
-        sl = passage.time_window(a, lo, hi)
-        start[a], stop[a] = sl.start, sl.stop
+    start, stop = passage.axle_windows(lo, hi)
     superpose_axles(passage.time_s, float(passage.x_front0_m), float(passage.direction * passage.speed_mps),
                     float(passage.t_ref_s), passage.direction * passage.axle_offsets_m,
                     passage.axle_loads_N, start, stop, rail.x_nodes, cols, out)

@@ -48,7 +48,22 @@ def gaussian_sharing(x, sigma: float, total: float = 100.0) -> np.ndarray:
     return total * e / e.sum()
 
 
-class GaussianSharing(TrackEstimator):
+class _RatioEstimator(TrackEstimator):
+    """Estimators of sharing ratios at sleeper positions: ``y`` is one row of
+    ratios (n,) or one row per passage (m, n), compared with ``predict(X)`` broadcast."""
+
+    def _targets(self, X, y):
+        r = _ratios(y, _positions(X).size)
+        return r[0] if np.ndim(y) == 1 else r
+
+    def _residuals(self, X, y):
+        meas = self._targets(X, y)
+        pred = np.broadcast_to(self.predict(X), meas.shape)
+        ok = np.isfinite(meas)
+        return meas[ok], pred[ok]
+
+
+class GaussianSharing(_RatioEstimator):
     """Eq. (1) (Lv et al.): sharing ratios as a normalised Gaussian of position.
 
         alpha_i = exp(-x_i² / 2σ²) / Σ_j exp(-x_j² / 2σ²)          [× total, %]
@@ -105,15 +120,6 @@ class GaussianSharing(TrackEstimator):
         s = getattr(self, "sigma_", self.sigma)
         return gaussian_sharing(_positions(X), s, self.total)
 
-    def _targets(self, X, y):
-        r = _ratios(y, _positions(X).size)
-        return r[0] if np.ndim(y) == 1 else r
-
-    def _residuals(self, X, y):
-        meas = self._targets(X, y)
-        pred = np.broadcast_to(self.predict(X), meas.shape)
-        ok = np.isfinite(meas)
-        return meas[ok], pred[ok]
 
 
 def paper_gaussian(x, a: float, b: float, x0: float, c: float) -> np.ndarray:
@@ -127,7 +133,7 @@ def paper_gaussian(x, a: float, b: float, x0: float, c: float) -> np.ndarray:
     return a / (b * np.sqrt(2.0 * np.pi)) * np.exp(-((x - x0) ** 2) / (2.0 * b * b)) + c
 
 
-class PaperGaussian(TrackEstimator):
+class PaperGaussian(_RatioEstimator):
     """Eq. (3): the paper's nonlinear fit of the single-axle ratios.
 
         y_i = a / (b √(2π)) · exp(−(x_i − x0)² / (2 b²)) + c          [%]
@@ -208,12 +214,3 @@ class PaperGaussian(TrackEstimator):
         a, b, x0, c = self.params_
         return paper_gaussian(_positions(X), a, b, x0, c)
 
-    def _targets(self, X, y):
-        r = _ratios(y, _positions(X).size)
-        return r[0] if np.ndim(y) == 1 else r
-
-    def _residuals(self, X, y):
-        meas = self._targets(X, y)
-        pred = np.broadcast_to(self.predict(X), meas.shape)
-        ok = np.isfinite(meas)
-        return meas[ok], pred[ok]

@@ -112,6 +112,16 @@ class TrainPassage:
         return slice(int(np.searchsorted(self.time_s, ta, "left")),
                      int(np.searchsorted(self.time_s, tb, "right")))
 
+    def axle_windows(self, x_lo: float, x_hi: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`time_window` of every axle as (start, stop) index arrays, for the kernels."""
+        n_ax = self.axle_offsets_m.size
+        start = np.empty(n_ax, dtype=np.int64)
+        stop = np.empty(n_ax, dtype=np.int64)
+        for a in range(n_ax):
+            sl = self.time_window(a, x_lo, x_hi)
+            start[a], stop[a] = sl.start, sl.stop
+        return start, stop
+
 
 def as_passages(X) -> list[TrainPassage]:
     """``X`` as a list of :class:`TrainPassage` (one passage or many)."""

@@ -142,12 +142,7 @@ class WinklerBeam(TrackEstimator):
             xu, ch = np.unique(p.x_m, return_inverse=True)  # L, C, R channels share a sleeper
             y = np.zeros((p.n_samples, xu.size))
             lo, hi = p.x_m.min() - reach, p.x_m.max() + reach
-            n_ax = p.axle_offsets_m.size
-            start = np.empty(n_ax, dtype=np.int64)
-            stop = np.empty(n_ax, dtype=np.int64)
-            for a in range(n_ax):
-                sl = p.time_window(a, lo, hi)
-                start[a], stop[a] = sl.start, sl.stop
+            start, stop = p.axle_windows(lo, hi)
             winkler_axles(p.time_s, float(p.x_front0_m), float(p.direction * p.speed_mps), float(p.t_ref_s),
                           p.direction * p.axle_offsets_m, p.axle_loads_N, start, stop, xu,
                           b, factor * b / (2.0 * u), y)
