@@ -98,6 +98,11 @@ def _header(path, head: bytes):
     return lineno, min(nxt, max(len(head), nxt)), delim, names
 
 
+def _time_cell(text: str, delim: str) -> float:
+    """The time_s value of one data line (ValueError when it is not a number)."""
+    return float(text.split(delim, 1)[0].strip())
+
+
 def _first_times(path, head, start, first_line, delim):
     """Times of the first data rows (for t0 and the step), parsed in Python."""
     times = []
@@ -107,10 +112,10 @@ def _first_times(path, head, start, first_line, delim):
         text = raw.decode("utf-8", errors="replace")
         if _skip(text):
             continue
-        cell = text.split(delim, 1)[0].strip()
         try:
-            v = float(cell)
+            v = _time_cell(text, delim)
         except ValueError:
+            cell = text.split(delim, 1)[0].strip()
             raise InputError(f"column {TIME}: {cell!r} is not a number", file=path, line=lineno) from None
         if not math.isfinite(v):
             raise InputError("time_s is missing or not a number", file=path, line=lineno)
@@ -138,9 +143,8 @@ def _last_time(path, size, start, delim):
         text = raw.decode("utf-8", errors="replace")
         if _skip(text):
             continue
-        cell = text.split(delim, 1)[0].strip()
         try:
-            v = float(cell)
+            v = _time_cell(text, delim)
         except ValueError:
             raise InputError(f"last row is truncated or corrupt: {text.strip()[:40]!r}", file=path) from None
         if not math.isfinite(v):
