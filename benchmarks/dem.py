@@ -61,6 +61,13 @@ BENCH_DIR = ROOT / ".bench"
 if str(ROOT) not in sys.path:       # run as a script from anywhere
     sys.path.insert(0, str(ROOT))
 
+# dem_core picks numba's threading layer (OpenMP first) on import; that only
+# holds if it is imported before anything launches numba's threads, such as
+# numba.set_num_threads in run_dem_core.  Imported late, numba launches its
+# default layer (TBB where libtbb is installed, as LIGGGHTS's package pulls in)
+# and the many short parallel regions per step cost noticeably more.
+import dem_core  # noqa: E402,F401
+
 # --- the scenario ----------------------------------------------------------
 D = 2.5e-3            # m
 RHO = 2650.0          # kg/m^3
@@ -458,6 +465,10 @@ def main(argv=None) -> int:
                 row["dem_core_rss_bytes_per_particle"] = r["rss_growth_bytes_per_particle"]
                 print(f"  dem_core  {t} thread{'s' if t > 1 else ' '}: "
                       f"{r['sphere_steps_per_s']:.3e} sphere-steps/s  ({r['loop_s']:.2f} s)", flush=True)
+        if not args.no_dem_core:
+            import numba
+            row["numba_threading_layer"] = numba.threading_layer()
+            print(f"  dem_core ran on numba's {row['numba_threading_layer']} threading layer")
         if args.profile and not args.no_dem_core:
             for t in threads:
                 prof = profile_dem_core(pos, lo, hi, t)
