@@ -6,6 +6,7 @@ failure leaves the previous file untouched.
 """
 from __future__ import annotations
 
+import inspect
 import os
 import tempfile
 from pathlib import Path
@@ -17,14 +18,20 @@ from .errors import CampaignFileError, SchemaError
 from .layout import PASSAGES
 
 
-def open_campaign(path, chunks=None) -> xr.DataTree:
+# xarray's option to open without building the coordinate indexes (2025 on)
+_CAN_SKIP_INDEXES = "create_default_indexes" in inspect.signature(xr.open_datatree).parameters
+
+
+def open_campaign(path, chunks=None, *, indexes=True) -> xr.DataTree:
     """Open a campaign file lazily.
 
     ``chunks`` is handed to xarray: ``None`` gives lazily indexed arrays
     (nothing is read until asked), a dict such as ``{"time": 2**20}`` gives
     dask arrays so that analyses can stream over a campaign larger than
     memory.  The time coordinate stays float seconds since ``start_time``
-    (``decode_times=False``).
+    (``decode_times=False``).  ``indexes=False`` skips building the
+    coordinate indexes, which reads every time coordinate in full: for a
+    look at the structure only (validation, a summary) of a large file.
     """
     path = Path(path)
     if not path.is_file():
@@ -34,7 +41,8 @@ def open_campaign(path, chunks=None) -> xr.DataTree:
     if not magic.startswith(b"\x89HDF\r\n\x1a\n"):
         raise CampaignFileError(f"{path}: not a netCDF4 campaign file")
     try:
-        return xr.open_datatree(path, engine="netcdf4", decode_times=False, chunks=chunks)
+        kw = {} if indexes or not _CAN_SKIP_INDEXES else {"create_default_indexes": False}
+        return xr.open_datatree(path, engine="netcdf4", decode_times=False, chunks=chunks, **kw)
     except (OSError, ValueError) as exc:
         raise CampaignFileError(f"{path}: cannot be opened as a campaign ({exc})") from None
 

@@ -45,7 +45,7 @@ import netCDF4
 import data_schema
 from data_schema import layout
 
-from . import __version__
+from . import __version__, missing_runs
 from .consist import axle_layout
 from .errors import DataQualityWarning, InputError
 from .manifest import Manifest, read_manifest
@@ -317,6 +317,7 @@ class _Stats:
         self.lo, self.hi = math.inf, -math.inf
         self.runs = []  # only runs of at least gap_samples: memory stays bounded
         self.open = None  # start index of a run reaching the end of the last block
+        self._runs = np.empty((missing_runs.MAX_RUNS, 2), dtype=np.int64)
 
     def _close(self, s, e):
         if e - s >= self.gap_samples:
@@ -325,24 +326,25 @@ class _Stats:
     def add(self, x, a):
         if x.size == 0:
             return
-        lo, hi = float(x.min()), float(x.max())  # NaN if any sample is missing
-        if lo == lo and hi == hi:  # the common case: nothing missing
-            self.lo, self.hi = min(self.lo, lo), max(self.hi, hi)
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        k, lo, hi, nr = missing_runs.block_summary(x, self.gap_samples, self._runs)
+        if k < x.size:
+            self.lo, self.hi = min(self.lo, float(lo)), max(self.hi, float(hi))
+        if k == 0:  # the common case: nothing missing
             if self.open is not None:
                 self._close(self.open, a)
                 self.open = None
             return
-        idx = np.flatnonzero(np.isnan(x))
-        k = idx.size
         self.n_nan += k
-        if k < x.size:
-            self.lo = min(self.lo, float(np.fmin.reduce(x)))
-            self.hi = max(self.hi, float(np.fmax.reduce(x)))
-        # runs of consecutive missing samples, from their indices (usually few)
-        breaks = np.flatnonzero(np.diff(idx) != 1)
-        starts = idx[np.concatenate([[0], breaks + 1])] + a
-        ends = idx[np.concatenate([breaks, [k - 1]])] + 1 + a
-        if self.open is not None and starts[0] != a:
+        if nr >= 0:
+            starts = self._runs[:nr, 0] + a
+            ends = self._runs[:nr, 1] + a
+        else:  # many long runs in one block: from the indices of every missing sample
+            idx = np.flatnonzero(np.isnan(x))
+            breaks = np.flatnonzero(np.diff(idx) != 1)
+            starts = idx[np.concatenate([[0], breaks + 1])] + a
+            ends = idx[np.concatenate([breaks, [k - 1]])] + 1 + a
+        if self.open is not None and (starts.size == 0 or starts[0] != a):
             self._close(self.open, a)
             self.open = None
         end = a + x.size
@@ -505,7 +507,7 @@ def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, 
         root = None
         prog.finish()
         _append_tables(tmp, manifest, logs, streams, stats, findings)
-        tree = data_schema.open_campaign(tmp)
+        tree = data_schema.open_campaign(tmp, indexes=False)  # reading the time indexes would cost a pass
         try:
             problems = data_schema.validate(tree)
         finally:

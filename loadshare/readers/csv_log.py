@@ -1,12 +1,16 @@
 """CSV logs: ``time_s`` then one column per channel, ``,`` or ``;``
 delimited, ``#`` comment lines, empty cells or ``NaN`` for missing samples.
 
-Reading streams the file in byte blocks cut at line ends; each block is
-parsed by pyarrow's multithreaded CSV parser (the fast path).  Only when a
-block fails to parse (comment or blank lines inside the data, a bad cell)
-is it re-read line by line in Python, either to drop the comment lines or
-to name the exact line and column at fault.  The sha256 of the file is
-computed on the same pass.
+Reading streams the file in byte blocks cut at line ends, into one reused
+buffer.  Each block is hashed (sha256, for the provenance) and parsed at
+once, in two halves on two threads.  Rows of plain decimal numbers, nearly
+every row of a field log, are parsed and calibrated by the compiled kernel
+of :mod:`.csv_numbers`; from the first row it does not take (a comment or
+blank line, an unusual number, a bad cell) to the end of the half, pyarrow's
+CSV parser takes over, and only when pyarrow refuses a piece is it re-read
+line by line in Python, to drop the comment lines or to name the exact line
+and column at fault.  Without a calibration (``scale=None``, raw float64
+values) pyarrow parses every block.
 """
 from __future__ import annotations
 
@@ -14,12 +18,14 @@ import hashlib
 import math
 import queue
 import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from ..errors import InputError
+from . import csv_numbers
 from .base import Block, LogFile, LogPart, check_time, scaled
 
 NAME = "CSV"
@@ -27,6 +33,7 @@ SUFFIXES = (".csv", ".txt")
 TIME = "time_s"
 NULLS = ["", "NaN", "nan", "NAN", "-nan", "-NaN"]
 BLOCK_BYTES = 1 << 24
+SPLIT_BYTES = 1 << 20  # a read block at least this long is parsed as two halves at once
 _DT_ROWS = 256
 
 
@@ -244,12 +251,94 @@ def _parse(path, buf: bytes, first_line: int, names, include, delim):
         raise InputError(f"cannot be parsed as CSV ({msg})", file=path, line=first_line) from None
 
 
-def _produce(part: LogPart, include, out, stop):
+def _table_item(table, channels, scale):
+    """``(time, values)`` of a pyarrow table of ``[time_s] + channels``."""
+    t = table.column(0).to_numpy()
+    if scale is None:
+        values = {c: table.column(i + 1).to_numpy() for i, c in enumerate(channels)}
+    else:
+        values = {c: scaled(table.column(i + 1).chunks, t.size, *scale[c]) for i, c in enumerate(channels)}
+    return t, values
+
+
+class _Rows:
+    """Parses a piece ``buf[a:b]`` of whole lines: the compiled kernel
+    (:mod:`.csv_numbers`) while the rows are plain numbers, pyarrow (and its
+    diagnosis) from the first row that is not.  Items are
+    ``(time, values, lines, nbytes, first_line)`` per block of rows."""
+
+    def __init__(self, path, names, include, delim, scale):
+        self.path, self.names, self.include, self.delim = path, names, include, delim
+        self.channels = include[1:]
+        self.scale = scale
+        self.compiled = scale is not None  # the kernel calibrates: raw float64 values come from pyarrow
+        if self.compiled:
+            where = {c: k for k, c in enumerate(include)}
+            self.colmap = np.array([where.get(c, -1) for c in names], dtype=np.int64)
+            self.gain = np.array([scale[c][0] for c in self.channels], dtype=np.float64)
+            self.offset = np.array([scale[c][1] for c in self.channels], dtype=np.float64)
+
+    def fast(self, buf: bytes, a: int, b: int):
+        """Compiled parse of ``buf[a:b]`` from its start; returns the items
+        (first lines counted from 0), the rows read and the byte offset where
+        it stopped (``b`` when it read everything)."""
+        items, rows = [], 0
+        if not self.compiled:
+            return items, rows, a
+        arr = np.frombuffer(buf, dtype=np.uint8, count=b - a, offset=a)
+        pos = 0
+        while pos < arr.size:
+            # rows left in the piece, estimated from its next 64 KiB (a short
+            # estimate only splits the piece into one more block)
+            probe = min(arr.size - pos, 1 << 16)
+            per_byte = max(buf.count(b"\n", a + pos, a + pos + probe), 1) / probe
+            cap = int((arr.size - pos) * per_byte * 1.02) + 64
+            t = np.empty(cap)
+            v = np.empty((len(self.channels), cap), dtype=np.float32)
+            status, n, end = csv_numbers.parse_rows(arr, pos, ord(self.delim), len(self.names),
+                                                    self.colmap, self.gain, self.offset, t, v)
+            if n:
+                items.append((t[:n], {c: v[k, :n] for k, c in enumerate(self.channels)}, rows, end - pos, rows))
+                rows += n
+            pos = end
+            if status == csv_numbers.FALLBACK:
+                break
+        return items, rows, a + pos
+
+    def slow(self, buf: bytes, a: int, b: int, line: int):
+        """pyarrow parse of ``buf[a:b]`` (first line ``line``); returns the
+        items and the number of lines the piece spans."""
+        if a >= b:
+            return [], 0
+        view = memoryview(buf)[a:b]
+        table, lines = _parse(self.path, view, line, self.names, self.include, self.delim)
+        if isinstance(lines, np.ndarray) or table is None:  # comment or blank lines were dropped
+            nlines = buf.count(b"\n", a, b) + (0 if buf[b - 1:b] == b"\n" else 1)
+        else:
+            nlines = table.num_rows  # one row per line
+        if table is None or not table.num_rows:
+            return [(None, None, None, len(view), line)], nlines
+        t, values = _table_item(table, self.channels, self.scale)
+        return [(t, values, lines, len(view), line)], nlines
+
+    def parse(self, buf: bytes, a: int, b: int, line: int, fast=None):
+        """Both, in turn; ``fast`` is the result of :meth:`fast` when it was
+        run elsewhere.  Returns the items and the number of lines."""
+        items, rows, stop = fast if fast is not None else self.fast(buf, a, b)
+        items = [(t, v, first + line, nb, first + line) for t, v, first, nb, _ in items]
+        rest, nlines = self.slow(buf, stop, b, line + rows)
+        return items + rest, rows + nlines
+
+
+def _produce(part: LogPart, include, scale, out, stop):
     """Read, hash and parse blocks (all of which release the GIL) ahead of the
-    consumer; puts ``(table, lines, nbytes, first_line)`` then ``None`` or an exception."""
+    consumer; puts ``(time, values, lines, nbytes, first_line)`` items, then
+    ``None`` or an exception.  A read block is parsed as two pieces at once
+    (the second in a helper thread): parsing is most of the work."""
     log = part.log
     p = log.private
     names, delim = p["names"], p["delim"]
+    rows_of = _Rows(log.path, names, include, delim, scale)
 
     def put(item):
         while not stop.is_set():
@@ -260,57 +349,66 @@ def _produce(part: LogPart, include, out, stop):
                 continue
         return False
 
-    hq = queue.Queue(maxsize=2)
     h = hashlib.sha256()
-
-    def hasher():  # hashlib releases the GIL: hashing runs beside parsing
-        while True:
-            data = hq.get()
-            if data is None:
-                return
-            h.update(data)
-
-    ht = threading.Thread(target=hasher, daemon=True)
-    ht.start()
+    # two helpers: one hashes the block just read, one parses the second
+    # half of it while this thread parses the first (hashlib, the kernel and
+    # pyarrow all release the GIL)
+    pool = ThreadPoolExecutor(max_workers=2)
+    block = p["block_bytes"]
+    # one buffer, reused: the bytes after the last line end move to its front
+    # once the block is parsed and hashed (a fresh bytes object per block
+    # costs page faults and a copy as large as the parsing of a block)
+    buf = bytearray(2 * block)
     try:
         line = p["first_line"]
-        with open(log.path, "rb") as fh:
-            hq.put(fh.read(p["start"]))
-            carry = b""
+        with open(log.path, "rb", buffering=0) as fh:
+            h.update(fh.read(p["start"]))
+            fill = 0
             while not stop.is_set():
-                chunk = fh.read(p["block_bytes"])
-                if chunk:
-                    hq.put(chunk)
-                    buf = carry + chunk if carry else chunk
-                    cut = buf.rfind(b"\n")
+                if len(buf) < fill + block:  # a line longer than a block
+                    buf.extend(bytes(fill + block - len(buf)))
+                got = fh.readinto(memoryview(buf)[fill:fill + block])
+                hashed = pool.submit(h.update, memoryview(buf)[fill:fill + got]) if got else None
+                if got:
+                    cut = buf.rfind(b"\n", 0, fill + got)
                     if cut < 0:
-                        carry = buf
+                        hashed.result()
+                        fill += got
                         continue
-                    carry = buf[cut + 1:]
-                    view = memoryview(buf)[: cut + 1]
+                    end = cut + 1
                 else:
-                    if not carry.strip():
+                    if not bytes(buf[:fill]).strip():
                         break
-                    view, carry = memoryview(carry), b""
-                table, lines = _parse(log.path, view, line, names, include, delim)
-                if isinstance(lines, np.ndarray):
-                    nl = bytes(view).count(b"\n") + (0 if bytes(view[-1:]) == b"\n" else 1)
+                    end = fill  # the last row has no line end: pyarrow reads it (or says what is wrong)
+                mid = buf.find(b"\n", end // 2, end) + 1 if rows_of.compiled and end >= SPLIT_BYTES else 0
+                if 0 < mid < end:
+                    # the second half's line numbers are known once the first is
+                    # read: its compiled part runs now, its pyarrow part (which
+                    # names lines in its errors) after the first half
+                    second = pool.submit(rows_of.fast, buf, mid, end)
+                    items, n1 = rows_of.parse(buf, 0, mid, line)
+                    more, n2 = rows_of.parse(buf, mid, end, line + n1, fast=second.result())
+                    items += more
+                    nlines = n1 + n2
                 else:
-                    nl = table.num_rows  # fast path: one row per line
-                if not put((table, lines, len(view), line)):
-                    return
-                line += nl
-                if not chunk:
+                    items, nlines = rows_of.parse(buf, 0, end, line)
+                if hashed is not None:
+                    hashed.result()
+                tail = fill + got - end
+                buf[:tail] = buf[end:end + tail]
+                fill = tail
+                for it in items:
+                    if not put(it):
+                        return
+                line += nlines
+                if not got:
                     break
-        hq.put(None)
-        ht.join()
         log.sha256 = h.hexdigest()
         put(None)
     except BaseException as exc:  # handed to the consumer, which raises it
         put(exc)
     finally:
-        if ht.is_alive():
-            hq.put(None)
+        pool.shutdown(wait=True)
 
 
 def iter_blocks(part: LogPart, channels, on_bytes=None, scale=None):
@@ -320,9 +418,9 @@ def iter_blocks(part: LogPart, channels, on_bytes=None, scale=None):
     if unknown:
         raise KeyError(f"{log.path}: no channel {unknown[0]}")
     include = [TIME] + list(channels)
-    q = queue.Queue(maxsize=1)
+    q = queue.Queue(maxsize=2)
     stop = threading.Event()
-    worker = threading.Thread(target=_produce, args=(part, include, q, stop), daemon=True)
+    worker = threading.Thread(target=_produce, args=(part, include, scale, q, stop), daemon=True)
     worker.start()
     row = 0
     prev_t = None
@@ -333,19 +431,12 @@ def iter_blocks(part: LogPart, channels, on_bytes=None, scale=None):
                 break
             if isinstance(item, BaseException):
                 raise item
-            table, lines, nbytes, line = item
-            if table is not None and table.num_rows:
-                t = table.column(0).to_numpy()
+            t, values, lines, nbytes, line = item
+            if t is not None and t.size:
                 if row + t.size > part.n:
                     raise InputError(f"irregular time: more rows than the time span {part.t0:.9g}..{part.t_end:.9g} s "
                                      f"holds at a step of {part.dt:.6g} s", file=log.path, line=line)
-                if scale is None:
-                    values = {c: table.column(i + 1).to_numpy() for i, c in enumerate(channels)}
-                else:
-                    values = {c: scaled(table.column(i + 1).chunks,
-                                        t.size, *scale[c]) for i, c in enumerate(channels)}
                 block = Block(start=row, time=t, values=values, lines=lines)
-                del table
                 prev_t = check_time(block, part, prev_t)
                 row += t.size
                 yield block
