@@ -116,6 +116,17 @@ arrays ``i, j, point, normal_force, shear_force, overlap`` for force chains.
 
 Bad input raises :class:`DemInputError` (a ``ValueError``) with a one-line
 message.
+
+Threads
+-------
+The kernels run in parallel with numba's ``prange``; set the number with
+``numba.set_num_threads(n)``.  Importing ``dem_core`` asks numba for its
+OpenMP threading layer, whose launch cost suits the several short parallel
+regions of each step (on two cores, a 2-thread speedup of about 1.8 where
+TBB gave about 1.5).  numba fixes its layer when it first launches threads,
+so import ``dem_core`` before calling ``numba.set_num_threads`` or running
+any other parallel numba code; ``numba.threading_layer()`` says which one
+runs.
 """
 import os as _os
 
