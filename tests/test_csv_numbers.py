@@ -1,6 +1,8 @@
 """The compiled CSV number parser: bit for bit pyarrow's values, a fallback
 for everything it does not accept, and the same blocks, lines and errors
 through the reader whichever path parses a row."""
+import hashlib
+
 import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
@@ -165,6 +167,18 @@ def test_reader_gives_the_same_data_through_both_paths(tmp_path, monkeypatch):
         for r in (0, len(b.time) - 1):
             cell = lines[b.line_of(r) - 1].split(",")[0]
             assert float(cell) == b.time[r]
+
+
+def test_lines_longer_than_a_read_block(tmp_path):
+    t = np.arange(200) / 1000.0
+    cols = {f"C{k}": np.round(np.sin(t + k), 6) for k in range(8)}
+    p = write_csv_log(tmp_path / "x.csv", t, cols)
+    log = read_log(p, block_bytes=24)  # every row spans several reads
+    tt, vals, _ = _blocks(log.parts[0], {c: (1.0, 0.0) for c in cols})
+    np.testing.assert_array_equal(tt, np.round(t, 6))
+    for c in cols:
+        np.testing.assert_array_equal(vals[c], cols[c].astype(np.float32))
+    assert log.sha256 == hashlib.sha256(p.read_bytes()).hexdigest()
 
 
 def test_an_error_in_the_second_half_names_its_line(tmp_path, monkeypatch):

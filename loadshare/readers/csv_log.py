@@ -365,8 +365,11 @@ def _produce(part: LogPart, include, scale, out, stop):
             h.update(fh.read(p["start"]))
             fill = 0
             while not stop.is_set():
-                if len(buf) < fill + block:  # a line longer than a block
-                    buf.extend(bytes(fill + block - len(buf)))
+                if len(buf) < fill + block:  # a line longer than a block: a larger buffer
+                    # (a new one: the old may still be exported to a finishing helper)
+                    grown = bytearray(fill + block)
+                    grown[:fill] = buf[:fill]
+                    buf = grown
                 got = fh.readinto(memoryview(buf)[fill:fill + block])
                 hashed = pool.submit(h.update, memoryview(buf)[fill:fill + got]) if got else None
                 if got:
