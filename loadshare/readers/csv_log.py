@@ -279,9 +279,10 @@ class _Rows:
             self.offset = np.array([scale[c][1] for c in self.channels], dtype=np.float64)
 
     def fast(self, buf: bytes, a: int, b: int):
-        """Compiled parse of ``buf[a:b]`` from its start; returns the items
-        (first lines counted from 0), the rows read and the byte offset where
-        it stopped (``b`` when it read everything)."""
+        """Compiled parse of ``buf[a:b]`` from its start; returns
+        ``(time, values, first row, nbytes)`` per block (rows counted from
+        the piece's start), the rows read and the byte offset where it
+        stopped (``b`` when it read everything)."""
         items, rows = [], 0
         if not self.compiled:
             return items, rows, a
@@ -298,7 +299,7 @@ class _Rows:
             status, n, end = csv_numbers.parse_rows(arr, pos, ord(self.delim), len(self.names),
                                                     self.colmap, self.gain, self.offset, t, v)
             if n:
-                items.append((t[:n], {c: v[k, :n] for k, c in enumerate(self.channels)}, rows, end - pos, rows))
+                items.append((t[:n], {c: v[k, :n] for k, c in enumerate(self.channels)}, rows, end - pos))
                 rows += n
             pos = end
             if status == csv_numbers.FALLBACK:
@@ -325,7 +326,7 @@ class _Rows:
         """Both, in turn; ``fast`` is the result of :meth:`fast` when it was
         run elsewhere.  Returns the items and the number of lines."""
         items, rows, stop = fast if fast is not None else self.fast(buf, a, b)
-        items = [(t, v, first + line, nb, first + line) for t, v, first, nb, _ in items]
+        items = [(t, v, first + line, nb, first + line) for t, v, first, nb in items]
         rest, nlines = self.slow(buf, stop, b, line + rows)
         return items + rest, rows + nlines
 
