@@ -5,9 +5,9 @@ For every campaign ``dvNN/`` of the development set (default
 layout may be given: campaign folders beside ``truth/<name>.json``) this runs
 what a user runs::
 
-    python -m loadshare.cli ingest dvNN -o dvNN.nc     # passages found at ingest
-    python -m loadshare.cli share dvNN.nc --json share.json
-    python -m loadshare.cli loop dvNN.nc --json loop.json
+    python -m loadshare.commands.cli ingest dvNN -o dvNN.nc     # passages found at ingest
+    python -m loadshare.commands.cli share dvNN.nc --json share.json
+    python -m loadshare.commands.cli loop dvNN.nc --json loop.json
 
 and scores the results against ``truth/dvNN.json``.  Usage::
 
@@ -594,7 +594,7 @@ def run_campaign(devset: Path, name: str, work: Path, *, crew=True, loop=True) -
         shutil.copytree(devset / name, src, ignore=lambda d, names: ["passages.csv"] if Path(d) == devset / name else [])
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    py = [sys.executable, "-m", "loadshare.cli"]
+    py = [sys.executable, "-m", "loadshare.commands.cli"]
     nc = work / f"{name}.nc"
     res = {"campaign": name, "section": truth.get("section"), "crew": crew,
            "has_passages_csv": (src / "passages.csv").is_file(),

@@ -156,7 +156,7 @@ def _child(mode, folder: Path, out: Path):
         import tempfile
         import warnings
 
-        from loadshare.ingest import ingest_campaign
+        from loadshare.ingest.campaign_writer import ingest_campaign
 
         warnings.simplefilter("ignore")
         with tempfile.TemporaryDirectory() as tmp:

@@ -73,7 +73,7 @@ def run(n_passages=6, n_wagons=2, only=None):
     import tempfile
     from pathlib import Path
 
-    from loadshare.campaign_file import opened_campaign
+    from loadshare.ingest.campaign_file import opened_campaign
     from loadshare.loop import run_loop
     from loadshare.synth.config import SynthConfig
     from loadshare.synth.generate import generate

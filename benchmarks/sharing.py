@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 
 import data_schema
-from loadshare.ingest import ingest_campaign
-from loadshare.passages import annotate
-from loadshare.report import write_report
-from loadshare.sharing import ShareConfig, compute_sharing
+from loadshare.ingest.campaign_writer import ingest_campaign
+from loadshare.passages.finder import annotate
+from loadshare.report.html import write_report
+from loadshare.sharing.campaign_sharing import ShareConfig, compute_sharing
 from loadshare.synth import SynthConfig, generate, write_campaign
 
 

@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 
 import data_schema
-from loadshare.ingest import ingest_campaign
-from loadshare.passages import find_passages
+from loadshare.ingest.campaign_writer import ingest_campaign
+from loadshare.passages.finder import find_passages
 from loadshare.synth import SynthConfig, generate, write_campaign
 
 

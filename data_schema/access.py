@@ -41,7 +41,7 @@ def passages_frame(tree: xr.DataTree) -> pd.DataFrame:
 def vehicles(tree: xr.DataTree) -> dict:
     """``{name: {name, axle_positions_m (tuple, m), axle_load_N, front_overhang_m, length_m}}``.
 
-    The mapping has the fields of ``loadshare.consist.Vehicle`` so that
+    The mapping has the fields of ``loadshare.ingest.consist.Vehicle`` so that
     ``Vehicle(**entry)`` rebuilds it.
     """
     ds = tree[VEHICLES].ds

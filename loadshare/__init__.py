@@ -12,6 +12,6 @@ try:
 except PackageNotFoundError:  # running from a source tree without install
     __version__ = "0.1.0"
 
-from .errors import InputError, DataQualityWarning  # noqa: E402
+from loadshare.errors import InputError, DataQualityWarning  # noqa: E402
 
 __all__ = ["__version__", "InputError", "DataQualityWarning"]

@@ -147,19 +147,19 @@ def make_campaign(root, *, fmt="csv", passages=True, duration_s=1.0, disp_rate=2
 
 
 #: subcommands under test; the CLI is restricted to them so that these tests
-#: exercise ``loadshare.cli.main`` itself, independent of the other subcommands
+#: exercise ``loadshare.commands.cli.main`` itself, independent of the other subcommands
 OWN_COMMANDS = ("ingest", "info")
 
-CLI_SNIPPET = ("import sys, loadshare.cli as c; "
+CLI_SNIPPET = ("import sys, loadshare.commands.cli as c; "
                "c.COMMANDS = {k: v for k, v in c.COMMANDS.items() if k in %r}; "
                "sys.exit(c.main(sys.argv[1:]))" % (OWN_COMMANDS,))
 
 
 def cli_main(argv):
-    """``loadshare.cli.main(argv)`` with only the subcommands under test registered."""
+    """``loadshare.commands.cli.main(argv)`` with only the subcommands under test registered."""
     from unittest import mock
 
-    import loadshare.cli as cli
+    import loadshare.commands.cli as cli
 
     own = {k: v for k, v in cli.COMMANDS.items() if k in OWN_COMMANDS}
     with mock.patch.dict(cli.COMMANDS, own, clear=True):

@@ -18,8 +18,8 @@ _ROOT = Path(tempfile.mkdtemp(prefix="loadshare-test-campaigns-"))
 def campaign(section: str, n_passages: int = 5, seed: int = 11, write_passages: bool = True,
              fmt: str = "csv", effects: tuple = ()):
     """(path of the ingested netCDF, truth dict) of a synthetic campaign."""
-    from loadshare.ingest import ingest_campaign
-    from loadshare.passages import annotate
+    from loadshare.ingest.campaign_writer import ingest_campaign
+    from loadshare.passages.finder import annotate
     from loadshare.synth import SynthConfig, generate, write_campaign
 
     name = f"{section}-{n_passages}-{seed}-{int(write_passages)}-{fmt}-{abs(hash(effects)) % 10**8}"

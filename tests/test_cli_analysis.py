@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from loadshare.cli import main
+from loadshare.commands.cli import main
 from synth_campaigns import campaign
 
 

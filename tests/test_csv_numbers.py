@@ -10,9 +10,9 @@ import pytest
 
 from campaign_builders import write_csv_log
 from loadshare.errors import InputError
-from loadshare.missing_runs import MAX_RUNS, block_summary
-from loadshare.readers import csv_log, csv_numbers, read_log
-from loadshare.readers.base import scaled
+from loadshare.ingest.missing_runs import MAX_RUNS, block_summary
+from loadshare.ingest.readers import csv_log, csv_numbers, read_log
+from loadshare.ingest.readers.base import scaled
 
 GAIN = (1.0, 9.80665, 1e-3)
 OFFSET = (0.0, 0.0, -12.5)
@@ -217,7 +217,7 @@ def test_block_summary_matches_numpy_and_reports_too_many_runs():
 
 
 def test_gap_statistics_with_many_runs_per_block_fall_back_correctly():
-    from loadshare.ingest import _Stats
+    from loadshare.ingest.campaign_writer import _Stats
     x = np.ones(4 * MAX_RUNS, dtype=np.float32)
     x[1::4] = np.nan
     x[2::4] = np.nan  # 2-sample runs, more than MAX_RUNS of them

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from loadshare.dem_bridge import (G0, BallastBedConfig, compare, passage_histories,
+from loadshare.dem.bridge import (G0, BallastBedConfig, compare, passage_histories,
                                   simulate_ballast_bed, wheel_times_from_load)
 from loadshare.errors import InputError
 
@@ -197,7 +197,7 @@ def test_passage_histories_from_campaign():
 def test_dem_command_end_to_end(tmp_path, capsys):
     import json
 
-    from loadshare.cli import main
+    from loadshare.commands.cli import main
 
     path = tmp_path / "camp.nc"
     _tiny_campaign().to_netcdf(path)

@@ -32,8 +32,10 @@ def test_settled_packing_stays_put(settled):
     print("displacement / R: median %.2e, 95%% %.2e, max %.2e"
           % (np.median(disp), np.quantile(disp, 0.95), disp.max()))
     assert np.median(disp) < 1e-4
-    # all but one sphere (a rattler may still topple in its cage) stay put
-    assert np.sort(disp)[-2] < 1e-3
+    # a rattler (a sphere with no stable cage; random packings hold a few
+    # per cent of them) may still topple: at most 2.5 % of the spheres move
+    # by more than 1e-3 R, and none far
+    assert np.count_nonzero(disp > 1e-3) <= max(1, int(0.025 * len(disp)))
     assert disp.max() < 0.5
     assert sim.unbalanced_force_ratio() < 1e-3
     # kinetic energy tiny against the weight x radius scale of the packing

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from loadshare.influence import PassageSamples, fit_influence, hat_weights, lowpass_zero_phase
+from loadshare.sharing.influence import PassageSamples, fit_influence, hat_weights, lowpass_zero_phase
 
 
 def zimmermann(x, beta=1.2):

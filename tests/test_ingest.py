@@ -7,10 +7,10 @@ import pytest
 
 import data_schema
 from campaign_builders import cli_main, make_campaign, raw_signal, si_signal, write_csv_log, write_tdms_log
-from loadshare.consist import axle_layout
+from loadshare.ingest.consist import axle_layout
 from loadshare.errors import DataQualityWarning
-from loadshare.ingest import ingest_campaign
-from loadshare.manifest import read_manifest
+from loadshare.ingest.campaign_writer import ingest_campaign
+from loadshare.ingest.manifest import read_manifest
 
 
 def _ingest(folder, out, **kw):
@@ -204,7 +204,7 @@ def test_cli_ingest_and_info(tmp_path, capsys):
 
 
 def test_gap_runs_across_blocks_match_a_brute_force_count():
-    from loadshare.ingest import _Stats
+    from loadshare.ingest.campaign_writer import _Stats
     rng = np.random.default_rng(0)
     for _ in range(100):
         n = int(rng.integers(1, 300))
@@ -384,7 +384,7 @@ def test_a_contradicting_tdms_unit_warns_and_strict_refuses(tmp_path, capsys, un
 
 
 def test_strict_is_a_documented_ingest_option():
-    from loadshare.cli import build_parser
+    from loadshare.commands.cli import build_parser
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     opt = next(a for a in sub.choices["ingest"]._actions if "--strict" in a.option_strings)
     assert "unit_string" in opt.help and "sensors.csv" in opt.help
@@ -408,8 +408,8 @@ def test_strict_is_a_documented_ingest_option():
     ("mm/s", "mm", "displacement", 1.0, 0.0, "unit_mismatch", ("(velocity)",)),
 ])
 def test_log_unit_rules(log_unit, unit, quantity, gain, offset, kind, words):
-    from loadshare import log_units
-    from loadshare.manifest import UNITS, Sensor
+    from loadshare.ingest import log_units
+    from loadshare.ingest.manifest import UNITS, Sensor
     s = Sensor(channel="X", quantity=quantity, unit=unit, sleeper="1", x_m=0.0, y_m=0.0, side="C",
                depth_m=float("nan"), gain=gain, offset=offset, si_factor=UNITS[unit][1], line=2)
     got = log_units.compare(log_unit, s)

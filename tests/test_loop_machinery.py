@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from loadshare.consist import Vehicle, axle_layout
+from loadshare.ingest.consist import Vehicle, axle_layout
 from loadshare.errors import InputError
 from loadshare.loop import LoopSettings, run_loop, write_json
 from loadshare.loop.data import LoopData, layout_passage, paper_channels

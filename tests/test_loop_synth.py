@@ -10,7 +10,7 @@ machine.
 import numpy as np
 import pytest
 
-from loadshare.campaign_file import opened_campaign
+from loadshare.ingest.campaign_file import opened_campaign
 from loadshare.loop import run_loop
 
 synth = pytest.importorskip("loadshare.synth.generate")
@@ -123,7 +123,7 @@ def test_whole_way_through_the_field_format(tmp_path):
     (ingest, passage detection with estimated axle times and loads, loop)."""
     import json
 
-    from loadshare.cli import main
+    from loadshare.commands.cli import main
     from loadshare.synth.writer import write_campaign
 
     res = campaign("clean", [{"effect": "voided_sleeper", "sleeper": "4", "gap_mm": 0.5}], 27, n_passages=3,

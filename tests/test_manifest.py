@@ -6,7 +6,7 @@ import pytest
 
 from campaign_builders import TOML, make_campaign
 from loadshare.errors import InputError
-from loadshare.manifest import G0, UNITS, read_manifest
+from loadshare.ingest.manifest import G0, UNITS, read_manifest
 
 
 def test_reads_everything_declared(tmp_path):

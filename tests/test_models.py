@@ -64,7 +64,7 @@ def test_eq1_recovers_sigma_between_sleepers():
 
 
 def test_eq1_sigma_bootstrap_over_passages():
-    from loadshare.ratios import bootstrap_ci
+    from loadshare.sharing.ratios import bootstrap_ci
 
     rng = np.random.default_rng(4)
     rows = gaussian_sharing(X5, 0.62) * (1 + 0.05 * rng.standard_normal((12, 5)))

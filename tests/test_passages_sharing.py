@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import data_schema
-from loadshare import passages as P
-from loadshare.sharing import ShareConfig, compute_sharing
+from loadshare.passages import finder as P
+from loadshare.sharing.campaign_sharing import ShareConfig, compute_sharing
 from synth_campaigns import campaign
 
 SECTIONS = ["clean", "sandy"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from loadshare.errors import InputError
-from loadshare.ratios import (PAPER_RATIO_DIVISOR, RatioInputError, bootstrap_ci, combine_dual_axle,
+from loadshare.sharing.ratios import (PAPER_RATIO_DIVISOR, RatioInputError, bootstrap_ci, combine_dual_axle,
                               difference_row, mirror_single_axle, ratio_string, reduce_main_sleepers,
                               round_half_up, select_sleepers, sharing_ratios, sleeper_positions)
 

@@ -6,7 +6,7 @@ import pytest
 
 from campaign_builders import write_csv_log, write_tdms_log
 from loadshare.errors import InputError
-from loadshare.readers import read_log
+from loadshare.ingest.readers import read_log
 
 
 def _all(part, **kw):
@@ -102,7 +102,7 @@ def test_jitter_below_one_percent_is_accepted(tmp_path):
 def test_calibration_keeps_small_differences_under_a_large_offset():
     import pyarrow as pa
 
-    from loadshare.readers.base import scaled
+    from loadshare.ingest.readers.base import scaled
     rng = np.random.default_rng(3)
     for _ in range(30):
         n = int(rng.integers(1, 80))

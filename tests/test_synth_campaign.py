@@ -254,7 +254,7 @@ def test_bad_input_raises_input_error(tmp_path):
 
 
 def test_cli_synth(tmp_path, monkeypatch, capsys):
-    from loadshare import cli
+    from loadshare.commands import cli
     from loadshare.commands.synth import parse_effect
     assert parse_effect("voided_sleeper:sleeper=3,gap_mm=0.6") == {"effect": "voided_sleeper", "sleeper": "3",
                                                                   "gap_mm": 0.6}

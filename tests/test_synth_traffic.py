@@ -12,9 +12,9 @@ import pytest
 import xarray as xr
 
 import data_schema
-from loadshare.consist import axle_layout, parse_consist
+from loadshare.ingest.consist import axle_layout, parse_consist
 from loadshare.errors import InputError
-from loadshare.ingest import ingest_campaign
+from loadshare.ingest.campaign_writer import ingest_campaign
 from loadshare.synth import SynthConfig, generate, write_campaign
 from loadshare.synth.kinematics import travel_time
 from loadshare.synth.traffic import consist_text
@@ -128,7 +128,7 @@ def test_inverted_counts_round_trip_through_ingest(braking_mixed, tmp_path):
     assert truth["sensors"]["inverted"] == [f"SDR{k}" for k in range(1, 8)]
     # the same counts in TDMS are int32 waveforms that the reader gives back exactly
     from nptdms import TdmsFile
-    from loadshare.readers import read_log
+    from loadshare.ingest.readers import read_log
     from loadshare.synth.writer import write_tdms_log
     lg = res.logs[0]
     write_tdms_log(tmp_path / "counts.tdms", lg)
@@ -362,7 +362,7 @@ def test_bad_traffic_and_logger_options():
 
 
 def test_cli_traffic_and_logger_options(tmp_path, capsys):
-    from loadshare import cli
+    from loadshare.commands import cli
     from loadshare.commands.synth import config_from_args
     args = cli.build_parser().parse_args(
         ["synth", str(tmp_path / "x"), "--traffic", "mixed", "--accel", "0.2", "0.3", "--accel-fraction", "1",

@@ -7,9 +7,9 @@ so the right answer is known exactly.
 import numpy as np
 import pytest
 
-from loadshare.axles import Kinematics, detect_axles, fit_kinematics_to_axles, signature, winkler_line
-from loadshare.consist import Vehicle, axle_layout, parse_consist
-from loadshare.consist_alignment import align, consist_text
+from loadshare.passages.axles import Kinematics, detect_axles, fit_kinematics_to_axles, signature, winkler_line
+from loadshare.ingest.consist import Vehicle, axle_layout, parse_consist
+from loadshare.passages.consist_alignment import align, consist_text
 
 VEH = {
     "DF4": Vehicle("DF4", (0.0, 1.8, 3.6, 11.9, 13.7, 15.5), 225.6e3, 2.5, 20.5),
@@ -117,7 +117,7 @@ def _campaign(tmp_path, consists, **kw):
     import warnings
 
     import data_schema
-    from loadshare.ingest import ingest_campaign
+    from loadshare.ingest.campaign_writer import ingest_campaign
     from loadshare.synth import SynthConfig, generate, write_campaign
 
     cfg = SynthConfig.preset("sandy", n_passages=len(consists), seed=7, consists=consists, track={"n_sleepers": 21},
@@ -133,8 +133,8 @@ def test_found_from_files_braking_double_headed_mixed_train(tmp_path):
     import warnings
 
     import data_schema
-    from loadshare.ingest import ingest_campaign
-    from loadshare.passages import find_passages
+    from loadshare.ingest.campaign_writer import ingest_campaign
+    from loadshare.passages.finder import find_passages
 
     folder, _ = _campaign(tmp_path, ["DF4*2+C70E*2+X6"], accel_fraction=1.0, brake_fraction=1.0,
                           load_mix=1.0)
@@ -165,8 +165,8 @@ def test_a_vehicle_the_manifest_lacks_is_flagged_not_misassigned(tmp_path):
 
     import data_schema
     from loadshare.errors import DataQualityWarning
-    from loadshare.ingest import ingest_campaign
-    from loadshare.passages import find_passages
+    from loadshare.ingest.campaign_writer import ingest_campaign
+    from loadshare.passages.finder import find_passages
 
     folder, _ = _campaign(tmp_path, ["DF4+X6*2+C70E", "DF4+C70E*3"])
     toml = (folder / "campaign.toml").read_text()

@@ -10,10 +10,10 @@ def add_arguments(p):
 
 
 def run(args):
-    from ..atomic import write_json
-    from ..campaign_file import opened_campaign
-    from ..sharing import ShareConfig, compare, compute_sharing
-    from ..summary import print_compare
+    from loadshare.atomic import write_json
+    from loadshare.ingest.campaign_file import opened_campaign
+    from loadshare.sharing.campaign_sharing import ShareConfig, compare, compute_sharing
+    from loadshare.report.summary import print_compare
 
     cfg = ShareConfig(n_boot=args.n_boot)
     results = []

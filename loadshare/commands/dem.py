@@ -1,6 +1,6 @@
 """``loadshare dem CAMPAIGN.nc --sleeper 4 --passage ID -o OUTDIR``
 
-Drives the DEM ballast-bed slice (:mod:`loadshare.dem_bridge`) by the
+Drives the DEM ballast-bed slice (:mod:`loadshare.dem.bridge`) by the
 measured rail-seat load of one sleeper during one passage and compares the
 simulated sleeper displacement and ballast acceleration with the measured
 ones.  Writes ``OUTDIR/dem_result.nc`` (simulated histories),
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from loadshare.errors import InputError
 
 
 def add_arguments(parser) -> None:
@@ -49,7 +49,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import data_schema
 
-    from ..dem_bridge import (BallastBedConfig, compare, format_comparison, passage_histories,
+    from loadshare.dem.bridge import (BallastBedConfig, compare, format_comparison, passage_histories,
                               simulate_ballast_bed)
 
     path = Path(args.campaign)
@@ -104,7 +104,7 @@ def run(args) -> int:
     sim.attrs["start_in_passage_s"] = t0
     write_dataset(sim, out / "dem_result.nc")
     write_dataset(meas, out / "dem_measured.nc")
-    from ..atomic import write_text
+    from loadshare.atomic import write_text
 
     write_text(out / "dem_comparison.json", json.dumps(c, indent=2, default=float))
     _figure(meas, sim, c, out / "dem_comparison.png")
@@ -121,7 +121,7 @@ def _figure(meas, sim, c, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..atomic import atomic_path
+    from loadshare.atomic import atomic_path
 
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     if "sleeper_displacement_m" in meas:

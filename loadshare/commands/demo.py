@@ -36,9 +36,9 @@ def _say(msg):
 
 
 def _campaign(out: Path, name, section, n, seed, fmt, effects=()):
-    from ..ingest import ingest_campaign
-    from ..passages import annotate
-    from ..synth import SynthConfig, generate, write_campaign
+    from loadshare.ingest.campaign_writer import ingest_campaign
+    from loadshare.passages.finder import annotate
+    from loadshare.synth import SynthConfig, generate, write_campaign
 
     raw = out / "raw" / name
     if raw.exists():
@@ -64,9 +64,9 @@ def _fmt_row(vals):
 def run(args):
     import data_schema
 
-    from ..atomic import write_json
-    from ..report import write_report
-    from ..sharing import ShareConfig, compare, compute_sharing
+    from loadshare.atomic import write_json
+    from loadshare.report.html import write_report
+    from loadshare.sharing.campaign_sharing import ShareConfig, compare, compute_sharing
 
     t_start = time.time()
     out = Path(args.output)
@@ -88,8 +88,8 @@ def run(args):
             write_json(out / f"{name}_share.json", res.to_json())
             extra = []
             if not args.no_loop and name != "clean":
-                from ..loop import run_loop, write_json as write_loop_json
-                from ..loop.report import html_section
+                from loadshare.loop import run_loop, write_json as write_loop_json
+                from loadshare.loop.report import html_section
 
                 _say(f"[{name}] residual loop")
                 lr = run_loop(tree)

@@ -11,8 +11,8 @@ import numpy as np
 import data_schema
 from data_schema import layout
 
-from .. import findings
-from ..errors import InputError
+from loadshare.ingest import findings
+from loadshare.errors import InputError
 
 
 def add_arguments(parser):

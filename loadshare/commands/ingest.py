@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..ingest import CHUNK_SAMPLES, GAP_S, ingest_campaign
+from loadshare.ingest.campaign_writer import CHUNK_SAMPLES, GAP_S, ingest_campaign
 
 
 def add_arguments(parser):
@@ -50,8 +50,8 @@ def _find_passages(out):
     """
     import warnings
 
-    from ..errors import DataQualityWarning, InputError
-    from ..passages import annotate
+    from loadshare.errors import DataQualityWarning, InputError
+    from loadshare.passages.finder import annotate
 
     try:
         ps = annotate(out)

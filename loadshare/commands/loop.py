@@ -15,15 +15,15 @@ def add_arguments(p):
 
 
 def run(args):
-    from ..campaign_file import opened_campaign
-    from ..errors import InputError
-    from ..loop import LoopSettings, run_loop, write_json
-    from ..loop.report import write_html
+    from loadshare.ingest.campaign_file import opened_campaign
+    from loadshare.errors import InputError
+    from loadshare.loop import LoopSettings, run_loop, write_json
+    from loadshare.loop.report import write_html
 
     st = LoopSettings(rate_hz=args.rate, bic_threshold=args.bic_threshold)
     if args.effects:
         names = tuple(n.strip() for n in args.effects.split(",") if n.strip())
-        from ..loop.effects import LIBRARY_NAMES
+        from loadshare.loop.effects import LIBRARY_NAMES
 
         bad = [n for n in names if n not in LIBRARY_NAMES]
         if bad:

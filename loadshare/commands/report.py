@@ -1,7 +1,7 @@
 """``loadshare report CAMPAIGN(.nc or folder) -o report.html``"""
 from __future__ import annotations
 
-from .share import config_from_args
+from loadshare.commands.share import config_from_args
 
 
 def add_arguments(p):
@@ -15,15 +15,15 @@ def add_arguments(p):
 
 
 def run(args):
-    from ..campaign_file import opened_campaign
-    from ..report import write_report
-    from ..sharing import compute_sharing
+    from loadshare.ingest.campaign_file import opened_campaign
+    from loadshare.report.html import write_report
+    from loadshare.sharing.campaign_sharing import compute_sharing
 
     with opened_campaign(args.campaign) as tree:
         res = compute_sharing(tree, config_from_args(args))
         write_report(args.output, tree, res)
         if args.pdf:
-            from ..report_pdf import write_pdf
+            from loadshare.report.pdf import write_pdf
 
             write_pdf(args.pdf, tree, res)
     print(f"wrote {args.output}" + (f" and {args.pdf}" if args.pdf else ""))

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from loadshare.errors import InputError
 
 
 def add_arguments(p):
@@ -17,17 +17,17 @@ def add_arguments(p):
 
 
 def config_from_args(args):
-    from ..sharing import ShareConfig
+    from loadshare.sharing.campaign_sharing import ShareConfig
 
     return ShareConfig(lowpass_hz=args.lowpass or None, threshold_pct=args.threshold,
                        n_boot=args.n_boot, seed=args.seed)
 
 
 def run(args):
-    from ..atomic import write_json
-    from ..campaign_file import opened_campaign
-    from ..sharing import compute_sharing
-    from ..summary import print_share
+    from loadshare.atomic import write_json
+    from loadshare.ingest.campaign_file import opened_campaign
+    from loadshare.sharing.campaign_sharing import compute_sharing
+    from loadshare.report.summary import print_share
 
     with opened_campaign(args.campaign) as tree:
         res = compute_sharing(tree, config_from_args(args))

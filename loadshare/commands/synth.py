@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import time
 
-from ..errors import InputError
+from loadshare.errors import InputError
 
 
 def _value(text: str):
@@ -127,7 +127,7 @@ def add_arguments(parser) -> None:
 
 def config_from_args(args):
     """The :class:`~loadshare.synth.SynthConfig` of parsed command-line arguments."""
-    from ..synth import SynthConfig
+    from loadshare.synth import SynthConfig
 
     effects = [parse_effect(e) for e in args.effect]
     if args.section in ("clean", "sandy"):
@@ -148,7 +148,7 @@ def config_from_args(args):
 
 
 def run(args) -> int:
-    from ..synth import generate, write_campaign
+    from loadshare.synth import generate, write_campaign
 
     cfg = config_from_args(args)
     t0 = time.perf_counter()

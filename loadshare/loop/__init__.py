@@ -22,12 +22,12 @@ import numpy as np
 
 from loadshare.errors import InputError
 
-from .baseline import _dot, fit_baseline, fit_theta, refine_loads, screen_fit, stack
-from .data import LoopData, from_tree
-from .diagnostics import MM, diagnose, noise_floor
-from .effects import SleeperStiffness, candidate_library
-from .model import Fit, LoopModel
-from .selection import FoldStates, correlation_length, cross_validate, cv_verdict, delta_bic
+from loadshare.loop.baseline import _dot, fit_baseline, fit_theta, refine_loads, screen_fit, stack
+from loadshare.loop.data import LoopData, from_tree
+from loadshare.loop.diagnostics import MM, diagnose, noise_floor
+from loadshare.loop.effects import SleeperStiffness, candidate_library
+from loadshare.loop.model import Fit, LoopModel
+from loadshare.loop.selection import FoldStates, correlation_length, cross_validate, cv_verdict, delta_bic
 
 __all__ = ["run_loop", "LoopResult", "LoopSettings", "write_json"]
 
@@ -365,7 +365,7 @@ def run_loop(tree_or_path, settings: LoopSettings | None = None, **kw) -> LoopRe
 
     Keyword arguments override fields of :class:`LoopSettings`.
     """
-    from ._threads import single_blas_thread
+    from loadshare.loop._threads import single_blas_thread
 
     with single_blas_thread():
         return _run_loop(tree_or_path, settings, **kw)
@@ -506,7 +506,7 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     Y1 = model.predict(cur.theta, effects, P)
     tau1 = correlation_length(R1)
     diag1 = diagnose(data, Y1, R1, tau1)
-    from .report import unexplained_structure, corrected_sharing
+    from loadshare.loop.report import unexplained_structure, corrected_sharing
 
     unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio)
     sharing = corrected_sharing(model, base, cur, effects)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import optimize
 
-from .model import Fit, LoopModel
+from loadshare.loop.model import Fit, LoopModel
 
 BASE_LOWER = np.array([np.log(5e6), np.log(3e7), -1e6])
 BASE_UPPER = np.array([np.log(3e9), np.log(3e11), 2e7])
@@ -185,7 +185,7 @@ def fit_baseline(model: LoopModel, passages=None, record=True) -> Fit:
 def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2) -> float:
     """Re-estimate every axle load of every passage with the current model.
 
-    Axle loads from the logs (:mod:`loadshare.passages`) are amplitudes scaled
+    Axle loads from the logs (:mod:`loadshare.passages.finder`) are amplitudes scaled
     to the locomotive's nominal load, uncertain by a few per cent per axle,
     which would leave a few per cent of every influence line in the
     residual.  The sleeper response is linear in each axle's load, so with

@@ -332,14 +332,14 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
     """Assemble the loop's inputs from a campaign tree.
 
     Passages (axle times, speeds, directions, axle loads) are those stored
-    in ``/passages`` by :mod:`loadshare.passages`, found from the logs when
+    in ``/passages`` by :mod:`loadshare.passages.finder`, found from the logs when
     the campaign holds none, or the list ``passages`` given (objects with
-    the attributes of :class:`loadshare.passages.Passage`).
+    the attributes of :class:`loadshare.passages.finder.Passage`).
     """
     import data_schema
-    from loadshare.passages import get_passages
-    from loadshare.sleepers import window
-    from .track import track_bending_stiffness
+    from loadshare.passages.finder import get_passages
+    from loadshare.passages.sleepers import window
+    from loadshare.loop.track import track_bending_stiffness
 
     sensors = data_schema.sensors_frame(tree)
     disp = sensors[(sensors["quantity"] == "displacement")]
@@ -441,7 +441,7 @@ def from_synth(result, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, tr
     ingesting it: the logs are calibrated with the gains *as written* in
     sensors.csv, the axle times are the generator's true ones and the axle
     loads the true ones (``true_loads``) or the nominal 225.6 kN."""
-    from .track import track_bending_stiffness
+    from loadshare.loop.track import track_bending_stiffness
 
     cfg = result.config
     chans = [c for c in result.channels if c.quantity == "displacement"]

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .data import LoopData
-from .effects import Effect
-from .track import CondensedBeam
+from loadshare.loop.data import LoopData
+from loadshare.loop.effects import Effect
+from loadshare.loop.track import CondensedBeam
 
 
 @dataclass
@@ -304,7 +304,7 @@ class LoopModel:
         """Static sleeper displacements [m] and support reactions [N] of every
         model sleeper under loads at ``x_load_m`` (every accepted support law;
         no damping)."""
-        from .data import PassageData
+        from loadshare.loop.data import PassageData
 
         x = np.atleast_1d(np.asarray(x_load_m, float))[None, :]
         p = PassageData("static", np.zeros(1), np.zeros((1, self.n_channels)), x,

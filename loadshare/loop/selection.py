@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from .baseline import _dot, fit_theta, stack
+from loadshare.loop.baseline import _dot, fit_theta, stack
 
 LOOP_N_BASE = 3
 
@@ -161,7 +161,7 @@ def fresh_fit(model, effects, train, max_nfev=20):
     """The model with ``effects`` fitted on the passages ``train`` alone, the
     way the loop builds it: the baseline (own scan), then each effect in turn
     from its own screen, then everything together."""
-    from .baseline import fit_baseline, screen_fit
+    from loadshare.loop.baseline import fit_baseline, screen_fit
 
     f = fit_baseline(model, train, record=False)
     th = f.theta
@@ -184,7 +184,7 @@ def cross_validate(model, cur_effects, cand, states: FoldStates, k=3, max_nfev=1
     parameter; there the current model starts from the passage fold that
     holds that passage out (it has seen none of its channels) and is refitted
     on the training channels.  Returns (mse_current (k,), mse_candidate (k,))."""
-    from .baseline import screen_fit
+    from loadshare.loop.baseline import screen_fit
 
     base_free = [0, 1, 2]
     i0 = LOOP_N_BASE + sum(e.n_params for e in cur_effects)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from loadshare.ratios import RatioInputError
+from loadshare.sharing.ratios import RatioInputError
 
 __all__ = ["TrackEstimator", "check_positive", "NotFittedError"]
 

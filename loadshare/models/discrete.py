@@ -41,7 +41,7 @@ from loadshare.models.base import TrackEstimator, check_positive
 from loadshare.models.passage import TrainPassage, as_passages, stack_measurements
 from loadshare.models.support import LinearSupport, check_support, series_stiffness
 from loadshare.models.winkler import CHN60N_EI, winkler_beta
-from loadshare.ratios import RatioInputError
+from loadshare.sharing.ratios import RatioInputError
 
 __all__ = ["hermite_load", "DiscreteRail", "passage_load_matrix", "superpose", "DiscreteBeam"]
 
@@ -295,7 +295,7 @@ class DiscreteBeam(TrackEstimator):
     k_, k_stderr_ : fitted stiffness per measured sleeper and its standard
         error, N/m (from the Jacobian, residual variance scaled; samples of
         a passage are correlated, so treat it as a lower bound and prefer
-        :func:`loadshare.ratios.bootstrap_ci` over passages for intervals).
+        :func:`loadshare.sharing.ratios.bootstrap_ci` over passages for intervals).
     k_background_ : stiffness of the unmeasured sleepers, N/m.
     k_common_, factors_ : mean measured stiffness and ``k_ / k_common_``.
     params_, cov_ : fitted ``log k`` parameters (``param_names_``, k in N/m)

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.optimize import curve_fit, least_squares
 
 from loadshare.models.base import TrackEstimator, check_positive
-from loadshare.ratios import RatioInputError
+from loadshare.sharing.ratios import RatioInputError
 
 __all__ = ["gaussian_sharing", "GaussianSharing", "paper_gaussian", "PaperGaussian"]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from loadshare.ratios import RatioInputError
+from loadshare.sharing.ratios import RatioInputError
 
 __all__ = ["TrainPassage", "as_passages", "stack_measurements"]
 

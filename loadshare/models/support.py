@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from loadshare.models.base import check_positive
-from loadshare.ratios import RatioInputError
+from loadshare.sharing.ratios import RatioInputError
 
 __all__ = ["series_stiffness", "LinearSupport", "GapSupport"]
 

@@ -23,7 +23,7 @@ from scipy.optimize import least_squares
 from loadshare.models._kernels import winkler_axles
 from loadshare.models.base import TrackEstimator, check_positive
 from loadshare.models.passage import as_passages, stack_measurements
-from loadshare.ratios import RatioInputError
+from loadshare.sharing.ratios import RatioInputError
 
 __all__ = ["CHN60N_EI", "winkler_beta", "winkler_modulus", "winkler_deflection",
            "winkler_reactions", "WinklerBeam"]

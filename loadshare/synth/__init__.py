@@ -19,10 +19,10 @@ only to the truth files beside the campaign folder.
     result = generate(cfg)
     paths = write_campaign(result, "out/sandy")
 """
-from .config import SECTION_PRESETS, SynthConfig
-from .generate import SynthResult, build_track, generate, static_sharing
-from .track import SupportLaw, TrackModel, TrackParams
-from .writer import write_campaign
+from loadshare.synth.config import SECTION_PRESETS, SynthConfig
+from loadshare.synth.generate import SynthResult, build_track, generate, static_sharing
+from loadshare.synth.track import SupportLaw, TrackModel, TrackParams
+from loadshare.synth.writer import write_campaign
 
 __all__ = ["SynthConfig", "SECTION_PRESETS", "SynthResult", "generate", "write_campaign", "build_track",
            "static_sharing", "TrackModel", "TrackParams", "SupportLaw"]

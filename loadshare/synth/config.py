@@ -40,8 +40,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from ..errors import InputError
-from .track import TrackParams
+from loadshare.errors import InputError
+from loadshare.synth.track import TrackParams
 
 #: per-section ballast stiffness / damping per half sleeper (see module doc)
 SECTION_PRESETS = {
@@ -230,7 +230,7 @@ class SynthConfig:
                 bad(key, f"{key} must be two integers 0 <= low <= high <= 60, got {lo}..{hi}")
         if self.locos_range[1] < 1:
             bad("locos_range", "a mixed train needs at least one locomotive at its head")
-        from .vehicles import VEHICLE_EXTRA as _EXTRA
+        from loadshare.synth.vehicles import VEHICLE_EXTRA as _EXTRA
         if self.loco_type not in _EXTRA or _EXTRA[self.loco_type]["can_be_empty"]:
             bad("loco_type", f"loco_type must name a locomotive type, got {self.loco_type!r}")
         if not self.wagon_types or any(w not in _EXTRA or not _EXTRA[w]["can_be_empty"] for w in self.wagon_types):
@@ -274,8 +274,8 @@ class SynthConfig:
             bad("track.n_sleepers", "the track needs at least 15 sleepers (7 instrumented in the middle)")
         if self.passage_interval_s is not None and self.passage_interval_s < 0:
             bad("passage_interval_s", "passage_interval_s must be >= 0")
-        from ..consist import parse_consist
-        from .vehicles import VEHICLE_TABLES
+        from loadshare.ingest.consist import parse_consist
+        from loadshare.synth.vehicles import VEHICLE_TABLES
         if self.traffic == "mixed" and self.consists:
             bad("consists", "mixed traffic draws its consists; give consists only with traffic='fixed'")
         for c in self.consist_list():

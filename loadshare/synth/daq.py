@@ -37,7 +37,7 @@ import fnmatch
 
 import numpy as np
 
-from .sensors import to_raw
+from loadshare.synth.sensors import to_raw
 
 #: standard gravity [m/s^2]: the unit g
 G0 = 9.80665

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import band_cholesky, newmark_passage
-from .track import TrackModel
-from .vehicles import hertz_stiffness
+from loadshare.synth.kernels import band_cholesky, newmark_passage
+from loadshare.synth.track import TrackModel
+from loadshare.synth.vehicles import hertz_stiffness
 
 
 def to_band(A, p: int) -> np.ndarray:

@@ -50,10 +50,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
-from .config import EFFECT_NAMES
-from .sensors import label_x
-from .track import SupportLaw
+from loadshare.errors import InputError
+from loadshare.synth.config import EFFECT_NAMES
+from loadshare.synth.sensors import label_x
+from loadshare.synth.track import SupportLaw
 
 _ALLOWED = {
     "voided_sleeper": {"sleeper", "gap_mm", "side"},

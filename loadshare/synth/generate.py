@@ -41,18 +41,18 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..errors import InputError
-from .config import SynthConfig
-from .daq import invert, is_inverted, output_unit, unit_factor, written_calibration
-from .dynamics import Observables, PassageSimulator
-from .effects import flat_depth, parse_effects
-from .irregularity import rail_roughness
-from .kinematics import rate_limit, start_speed, travel_time
-from .recording import clock_quantum, quantise_time, record, recording_groups
-from .sensors import N_INSTRUMENTED, default_channels, label_x
-from .track import TrackModel
-from .traffic import draw_passages
-from .vehicles import VEHICLE_TABLES, is_wagon, train_wheels
+from loadshare.errors import InputError
+from loadshare.synth.config import SynthConfig
+from loadshare.synth.daq import invert, is_inverted, output_unit, unit_factor, written_calibration
+from loadshare.synth.dynamics import Observables, PassageSimulator
+from loadshare.synth.effects import flat_depth, parse_effects
+from loadshare.synth.irregularity import rail_roughness
+from loadshare.synth.kinematics import rate_limit, start_speed, travel_time
+from loadshare.synth.recording import clock_quantum, quantise_time, record, recording_groups
+from loadshare.synth.sensors import N_INSTRUMENTED, default_channels, label_x
+from loadshare.synth.track import TrackModel
+from loadshare.synth.traffic import draw_passages
+from loadshare.synth.vehicles import VEHICLE_TABLES, is_wagon, train_wheels
 
 NOMINAL_AXLE_N = 225.6e3
 BOGIE_C70E_M = 1.83

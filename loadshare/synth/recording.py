@@ -24,9 +24,9 @@ from fractions import Fraction
 
 import numpy as np
 
-from .daq import G0, dropout_mask, logged_values, output_unit, stamp_jitter, unit_factor
-from .effects import drift_signal
-from .sensors import highpass_first_order
+from loadshare.synth.daq import G0, dropout_mask, logged_values, output_unit, stamp_jitter, unit_factor
+from loadshare.synth.effects import drift_signal
+from loadshare.synth.sensors import highpass_first_order
 
 MODULES = ("modA", "modB", "modC")
 

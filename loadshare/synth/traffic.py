@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..consist import parse_consist
-from ..consist_alignment import consist_text
-from .vehicles import VEHICLE_TABLES, is_wagon
+from loadshare.ingest.consist import parse_consist
+from loadshare.passages.consist_alignment import consist_text
+from loadshare.synth.vehicles import VEHICLE_TABLES, is_wagon
 
 
 def draw_mixed_consist(cfg, rng: np.random.Generator) -> list:

@@ -1,7 +1,7 @@
 """Vehicles of the synthetic campaigns and the wheels they put on the rails.
 
 The geometry is the one of ``campaign.toml`` (``[vehicles.NAME]`` tables,
-read by :class:`loadshare.consist.Vehicle`).  The generator needs a few more
+read by :class:`loadshare.ingest.consist.Vehicle`).  The generator needs a few more
 properties per vehicle type, all SI:
 
 * ``empty_axle_load_N``: axle load of the empty vehicle (C70E: tare 23.8 t
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..consist import Vehicle, axle_layout, parse_consist
+from loadshare.ingest.consist import Vehicle, axle_layout, parse_consist
 
 G_N = 9.81
 

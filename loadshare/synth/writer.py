@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
+from loadshare.atomic import atomic_path
 
-from ..errors import InputError
-from .textio import format_table
+from loadshare.errors import InputError
+from loadshare.synth.textio import format_table
 
 
 # ----------------------------------------------------------------------------- TOML

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
-from . import csv_log, tdms_log
-from .base import Block, LogFile, LogPart
+from loadshare.errors import InputError
+from loadshare.ingest.readers import csv_log, tdms_log
+from loadshare.ingest.readers.base import Block, LogFile, LogPart
 
 #: format plugins, tried in order on a file's first bytes
 PLUGINS = (tdms_log, csv_log)

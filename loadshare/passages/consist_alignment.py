@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .consist import axle_layout
+from loadshare.ingest.consist import axle_layout
 
 
 @dataclass
@@ -72,7 +72,7 @@ def _gap_cost(g, e, sigma0, eps):
 
 
 def align(xi_m, amp, vehicles: dict, *, scales=np.linspace(0.97, 1.03, 7), **kw):
-    """Best sequence of ``vehicles`` (name -> :class:`loadshare.consist.Vehicle`) for the detections.
+    """Best sequence of ``vehicles`` (name -> :class:`loadshare.ingest.consist.Vehicle`) for the detections.
 
     ``xi_m`` must be increasing (front of the train first).  The positions
     are tried stretched by each of ``scales`` (a speed error of a few per

@@ -3,7 +3,7 @@
 Method
 ------
 1. **Activity.**  Every sleeper displacement signal (rail-seat mean, see
-   :mod:`loadshare.sleepers`) is averaged over blocks of ``block_s``; a
+   :mod:`loadshare.passages.sleepers`) is averaged over blocks of ``block_s``; a
    block is active when its departure from a running median (the quiet
    baseline) stands ``k_noise`` standard deviations of the block-to-block
    noise above it, the noise measured on the quietest blocks (a train may
@@ -12,12 +12,12 @@ Method
    ``passages.csv`` its windows and consists are used and checked.
 2. **Direction** from the sign of the inter-sleeper lags, ``tau_k = d (x_k
    - x_ref) / v``.
-3. **Axles first** (:mod:`loadshare.axles`): a speed profile from windowed
+3. **Axles first** (:mod:`loadshare.passages.axles`): a speed profile from windowed
    lags, the train's signature along the track from every sensor, and a
    sparse non-negative deconvolution of it by the Winkler influence line:
    one impulse per axle, empty-wagon axles included, with no consist in
    mind.
-4. **Vehicles** (:mod:`loadshare.consist_alignment`): a Viterbi alignment
+4. **Vehicles** (:mod:`loadshare.passages.consist_alignment`): a Viterbi alignment
    of the axle spacings to any sequence of the manifest's vehicle types.
    A passage the vehicles cannot explain (an axle missed or left over, an
    axle far from where the vehicles put it) is ``status = "unexplained"``,
@@ -48,12 +48,12 @@ from scipy import optimize
 
 import data_schema
 
-from .axles import (Kinematics, _xcorr_lag, detect_axles, fit_kinematics_to_axles, fit_speed_profile,
+from loadshare.passages.axles import (Kinematics, _xcorr_lag, detect_axles, fit_kinematics_to_axles, fit_speed_profile,
                     signature, windowed_lags)
-from .consist import AxleLayout, Vehicle, axle_layout, parse_consist
-from .consist_alignment import align, consist_text
-from .errors import DataQualityWarning, InputError
-from .sleepers import SleeperChannels, sleeper_channels, sleeper_displacement, window
+from loadshare.ingest.consist import AxleLayout, Vehicle, axle_layout, parse_consist
+from loadshare.passages.consist_alignment import align, consist_text
+from loadshare.errors import DataQualityWarning, InputError
+from loadshare.passages.sleepers import SleeperChannels, sleeper_channels, sleeper_displacement, window
 
 
 @dataclass
@@ -246,7 +246,7 @@ def _zero_lead_in(t, W, lead_s):
 
 
 def _template_design(t, dx, kin, s, beta, ok=None, derivatives=False):
-    """Design of eq. (2) of :mod:`loadshare.axles` with the Winkler line: (n_t * n_k, n_axles),
+    """Design of eq. (2) of :mod:`loadshare.passages.axles` with the Winkler line: (n_t * n_k, n_axles),
     rows ``ok`` only; with ``derivatives`` also ``dG/dxi`` and ``dG/dbeta`` (same shape)."""
     X = kin.x(t)
     xi = (X[:, None] - dx[None, :]).reshape(-1)
@@ -385,8 +385,8 @@ def analyse_window(tree, sleepers: list[SleeperChannels], t0: float, t1: float, 
                    beta_hint: float | None = None):
     """Direction, speed profile, consist and axle times of the train inside ``[t0, t1]``.
 
-    Axles first (:mod:`loadshare.axles`), then vehicles
-    (:mod:`loadshare.consist_alignment`, or the crew's ``consist``), then
+    Axles first (:mod:`loadshare.passages.axles`), then vehicles
+    (:mod:`loadshare.passages.consist_alignment`, or the crew's ``consist``), then
     one fit of the kinematics to every sensor.  Zero levels come from the
     samples with no axle within ``quiet_margin_m`` of the instrumented
     sleepers.  ``beta_hint`` [1/m]: the track's influence line from an
@@ -519,7 +519,7 @@ def align_to(xi_m, amp, names, vehicles):
     if best.vehicles == list(names):
         return best
     # the crew's consist is authoritative for the vehicles; match its axles to the nearest detections
-    from .consist_alignment import Alignment
+    from loadshare.passages.consist_alignment import Alignment
 
     s = axle_layout(names, vehicles).relative_to_first_axle()
     xi = np.asarray(xi_m, float)

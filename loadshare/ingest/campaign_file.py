@@ -7,7 +7,7 @@ from pathlib import Path
 
 import data_schema
 
-from .errors import InputError
+from loadshare.errors import InputError
 
 
 @contextlib.contextmanager
@@ -22,8 +22,8 @@ def opened_campaign(path):
     if not path.exists():
         raise InputError("no such file or folder", file=path)
     if path.is_dir():
-        from .ingest import ingest_campaign
-        from .passages import annotate
+        from loadshare.ingest.campaign_writer import ingest_campaign
+        from loadshare.passages.finder import annotate
 
         with tempfile.TemporaryDirectory(prefix="loadshare-") as tmp:
             nc = Path(tmp) / "campaign.nc"

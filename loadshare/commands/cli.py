@@ -11,8 +11,8 @@ import importlib
 import sys
 import warnings
 
-from . import __version__
-from .errors import InputError
+from loadshare import __version__
+from loadshare.errors import InputError
 
 #: subcommand -> (module holding ``add_arguments(parser)`` and ``run(args)``, one-line help)
 COMMANDS = {

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .consist import Vehicle, parse_consist
-from .errors import InputError
+from loadshare.ingest.consist import Vehicle, parse_consist
+from loadshare.errors import InputError
 
 #: standard gravity [m s-2] (CGPM 1901)
 G0 = 9.80665

@@ -18,7 +18,7 @@ Two estimates of each ratio are given.
 
 **From every axle of every passage** (the reported ``ratio_pct``): the
 displacement influence line ``g(xi)`` per unit axle load is deconvolved
-from every sample of every passage (:mod:`loadshare.influence`), so
+from every sample of every passage (:mod:`loadshare.sharing.influence`), so
 neighbouring axles are separated instead of mixed in.  Single axle:
 ``beta_m = 100 g(m a) / sum_m g(m a)`` for ``m = -2..2`` (``a`` the sleeper
 spacing).  Dual axle: the superposition ``g(x - x_A) + g(x - x_B)`` in the
@@ -43,12 +43,12 @@ import numpy as np
 
 import data_schema
 
-from . import ratios as R
-from .errors import InputError
-from .influence import PassageSamples, fit_influence, lowpass_zero_phase
-from .passages import Passage, get_passages
-from .sleepers import sleeper_channels, sleeper_displacement, window
-from .track_models import fit_models
+from loadshare.sharing import ratios as R
+from loadshare.errors import InputError
+from loadshare.sharing.influence import PassageSamples, fit_influence, lowpass_zero_phase
+from loadshare.passages.finder import Passage, get_passages
+from loadshare.passages.sleepers import sleeper_channels, sleeper_displacement, window
+from loadshare.models.track_models import fit_models
 
 SINGLE_LABELS = ["3'", "2'", "1", "2", "3"]
 DUAL_LABELS = ["6'", "5'", "1", "2", "3", "4", "5", "6"]
@@ -395,7 +395,7 @@ def compare(a: ShareResult, b: ShareResult) -> dict:
 
     The two campaigns are independent samples, so the interval comes from
     the replicate-by-replicate difference of their bootstraps
-    (:func:`loadshare.ratios.difference_row`); both need the same ``n_boot``.
+    (:func:`loadshare.sharing.ratios.difference_row`); both need the same ``n_boot``.
     """
     out = {}
     for key in ("single", "dual"):

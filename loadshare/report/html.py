@@ -16,9 +16,9 @@ import numpy as np
 
 import data_schema
 
-from . import __version__
-from . import acceleration as acc
-from . import figures as F
+from loadshare import __version__
+from loadshare.sharing import acceleration as acc
+from loadshare.report import figures as F
 
 CSS = """
 body{font-family:system-ui,Segoe UI,Helvetica,Arial,sans-serif;max-width:1000px;margin:2em auto;color:#222}
@@ -187,6 +187,6 @@ def build_report(tree, res, extra_sections=()) -> str:
 
 
 def write_report(path, tree, res, extra_sections=()):
-    from .atomic import write_text
+    from loadshare.atomic import write_text
 
     return write_text(path, build_report(tree, res, extra_sections))

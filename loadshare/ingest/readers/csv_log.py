@@ -32,9 +32,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
-from ..errors import InputError
-from . import csv_numbers
-from .base import JITTER, Block, LogFile, LogPart, check_time, scaled
+from loadshare.errors import InputError
+from loadshare.ingest.readers import csv_numbers
+from loadshare.ingest.readers.base import JITTER, Block, LogFile, LogPart, check_time, scaled
 
 NAME = "CSV"
 SUFFIXES = (".csv", ".txt")

@@ -13,8 +13,8 @@ import logging
 import numpy as np
 from nptdms import TdmsFile
 
-from ..errors import InputError
-from .base import Block, LogFile, LogPart, scaled
+from loadshare.errors import InputError
+from loadshare.ingest.readers.base import Block, LogFile, LogPart, scaled
 
 NAME = "TDMS"
 SUFFIXES = (".tdms",)

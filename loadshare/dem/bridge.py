@@ -84,7 +84,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .errors import InputError
+from loadshare.errors import InputError
 
 G0 = 9.80665  # m/s^2, one g (standard gravity) for reporting peaks
 
@@ -459,7 +459,7 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h):
             if k != "residual" else "energy balance residual W - (dEk + dEg + dEs + Ed + Ef)"})
     ds.attrs.update({
         "title": "DEM ballast bed under a sleeper slice, driven by a rail-seat load",
-        "source": "loadshare.dem_bridge with dem_core",
+        "source": "loadshare.dem.bridge with dem_core",
         "config_json": json.dumps(dataclasses.asdict(cfg)),
         "n_particles": int(sim.n_spheres),
         "n_accelerometer_particles": int(sel.size),

@@ -52,11 +52,12 @@ import netCDF4
 import data_schema
 from data_schema import layout
 
-from . import __version__, findings as findings_mod, log_units, missing_runs
-from .consist import axle_layout
-from .errors import DataQualityWarning, InputError
-from .manifest import Manifest, read_manifest
-from .readers import read_log
+from loadshare import __version__
+from loadshare.ingest import findings as findings_mod, log_units, missing_runs
+from loadshare.ingest.consist import axle_layout
+from loadshare.errors import DataQualityWarning, InputError
+from loadshare.ingest.manifest import Manifest, read_manifest
+from loadshare.ingest.readers import read_log
 
 CHUNK_SAMPLES = 1 << 18
 GAP_S = 0.1
@@ -211,7 +212,7 @@ def plan_streams(manifest: Manifest, logs) -> tuple[list, list]:
 def unit_findings(manifest: Manifest, logs, streams, strict=False) -> list:
     """Findings of the units the logs give their channels (TDMS
     ``unit_string``) against sensors.csv, one per file and channel
-    (:func:`loadshare.log_units.compare`).  With ``strict`` the first
+    (:func:`loadshare.ingest.log_units.compare`).  With ``strict`` the first
     contradiction is an :class:`InputError` naming the file, the channel and
     both units."""
     folder = manifest.folder
@@ -618,7 +619,7 @@ def _append_tables(tmp, manifest: Manifest, logs, streams, stats, findings):
     if (folder / "passages.csv").exists():
         prov_files.append((folder / "passages.csv", "csv"))
     paths, shas, sizes, fmts = [], [], [], []
-    from .readers.base import LogFile
+    from loadshare.ingest.readers.base import LogFile
     for p, fmt in prov_files:
         lf = LogFile(path=p, format=fmt, plugin=None, size_bytes=p.stat().st_size)
         paths.append(_rel(p, folder)); shas.append(lf.digest()); sizes.append(lf.size_bytes); fmts.append(fmt)

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from . import kernels
+from loadshare.errors import InputError
+from loadshare.ingest.readers import kernels
 
 #: largest allowed deviation of one time step from the nominal step, as a fraction of it
 JITTER = 0.01

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .models import paper_gaussian, winkler_deflection  # noqa: E402
+from loadshare.models import paper_gaussian, winkler_deflection  # noqa: E402
 
 
 def to_png_base64(fig) -> str:
@@ -129,7 +129,7 @@ def per_wheel_peaks(df, title):
 
 def signal_history(tree, channel, p, unit_scale, unit):
     """One channel over one passage (e.g. rail-seat load, the paper's Fig. 15)."""
-    from .sleepers import window
+    from loadshare.passages.sleepers import window
 
     t, y = window(tree, channel, p.t_start_s, p.t_end_s)
     fig, ax = plt.subplots(figsize=(7, 3))

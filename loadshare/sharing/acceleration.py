@@ -18,7 +18,7 @@ from scipy import signal as sps
 
 import data_schema
 
-from .sleepers import window
+from loadshare.passages.sleepers import window
 
 G = 9.80665
 

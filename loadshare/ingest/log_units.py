@@ -3,7 +3,7 @@ channel map's (sensors.csv ``unit``).
 
 sensors.csv is authoritative for the values: SI value
 ``= f_unit * (gain * raw + offset)`` with ``f_unit`` of its ``unit``
-(:data:`loadshare.manifest.UNITS`).  The log's unit describes ``raw``, the
+(:data:`loadshare.ingest.manifest.UNITS`).  The log's unit describes ``raw``, the
 stored numbers, so the two are compared through the calibration:
 
 * the same physical dimension (``m`` in the log, ``mm`` in sensors.csv):
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 
-from .manifest import G0, UNITS
+from loadshare.ingest.manifest import G0, UNITS
 
 #: the physical dimension of each quantity of sensors.csv
 DIMENSION = {"displacement": "length", "acceleration": "acceleration", "rail_seat_load": "force"}

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .models import GaussianSharing, PaperGaussian, TrainPassage, WinklerBeam
+from loadshare.models import GaussianSharing, PaperGaussian, TrainPassage, WinklerBeam
 
 #: rail bending stiffness of one rail [N m²] by rail name (E = 2.06e11 Pa)
 RAIL_EI = {"CHN60N": 2.06e11 * 3217e-8, "CHN60": 2.06e11 * 3217e-8, "UIC60": 2.1e11 * 3055e-8,
@@ -87,7 +87,7 @@ def fit_models(tree, res) -> dict:
     out["winkler"] = {"EI_Nm2": EI, "rail": rail, "u_N_m2": float(wk.u_), "u_stderr_N_m2": float(wk.u_stderr_),
                       "beta_1_m": float(wk.beta_), "k_support_N_m": float(wk.k_support_),
                       "rmse_mm": 1e3 * float(wk.rmse(X, Y)), "r2": float(wk.score(X, Y))}
-    from .models import DiscreteBeam
+    from loadshare.models import DiscreteBeam
 
     db = DiscreteBeam(EI=EI, spacing=spacing).fit(X, Y)
     out["discrete_beam"] = {

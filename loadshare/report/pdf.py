@@ -7,8 +7,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
 
-from . import figures as F  # noqa: E402
-from .atomic import atomic_path  # noqa: E402
+from loadshare.report import figures as F  # noqa: E402
+from loadshare.atomic import atomic_path  # noqa: E402
 
 
 def _table_page(pdf, title, block):
