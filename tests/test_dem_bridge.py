@@ -202,7 +202,7 @@ def test_dem_command_end_to_end(tmp_path, capsys):
     path = tmp_path / "camp.nc"
     _tiny_campaign().to_netcdf(path)
     out = tmp_path / "out"
-    rc = main(["dem", str(path), "--sleeper", "4", "--passage", "P1", "-o", str(out),
+    rc = main(["dem", "run", str(path), "--sleeper", "4", "--passage", "P1", "-o", str(out),
                "--box", "0.14", "--bed-depth", "0.1", "--grain", "0.03", "--duration", "0.12",
                "--start", "0.25", "--depth", "0.04", "--quiet", "--threads", "1",
                "--settle-max", "0.5"])
@@ -218,5 +218,5 @@ def test_dem_command_end_to_end(tmp_path, capsys):
     res.close()
     assert (out / "dem_comparison.png").stat().st_size > 1000
     assert (out / "vtk" / "ballast_bed_particles.pvd").exists()
-    assert main(["dem", str(tmp_path / "missing.nc"), "--sleeper", "4", "--passage", "P1",
+    assert main(["dem", "run", str(tmp_path / "missing.nc"), "--sleeper", "4", "--passage", "P1",
                  "-o", str(out)]) == 2
