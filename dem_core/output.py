@@ -254,3 +254,160 @@ def read_snapshots(path) -> xr.Dataset:
         raise DemInputError(f"no such snapshot file: {path}", key="path")
     with xr.open_dataset(path, engine="netcdf4", decode_times=False) as ds:
         return ds.load()
+
+
+# ------------------------------------------------------------ contact snapshots
+
+def contact_snapshot(sim) -> dict:
+    """The contact network and particle positions of a simulation now.
+
+    Returns arrays (SI): ``time`` (s), ``position`` (n, 3) m, ``radius``
+    (n,) m, ``body`` (n,) clump index or -1, and per contact ``i``, ``j``
+    (sphere indices; a boundary ``b`` as ``j = -1 - b``), ``point`` (m, 3)
+    m, ``normal_force`` and ``shear_force`` (m, 3) N acting on ``i``,
+    ``material`` (n,) index into ``material_names``,
+    ``overlap`` (m,) m; per boundary ``boundary_kind`` (class name),
+    ``boundary_centre`` and ``boundary_half_extents`` (b, 3) m (NaN for
+    boundaries that are not boxes)."""
+    arr = particle_arrays(sim)
+    c = sim.contacts(include_walls=True)
+    walls = list(getattr(sim, "walls", []))
+    centre = np.full((len(walls), 3), np.nan)
+    half = np.full((len(walls), 3), np.nan)
+    for b, w in enumerate(walls):
+        if hasattr(w, "half_extents"):
+            centre[b] = np.asarray(w.position if getattr(w, "sim", None) is not None
+                                   else w.center, dtype=float)
+            half[b] = np.asarray(w.half_extents, dtype=float)
+    n = len(arr["radius"])
+    return {"time": float(sim.time), "position": arr["position"], "radius": arr["radius"],
+            "body": np.asarray(arr.get("body", np.full(n, -1)), dtype=np.int64),
+            "material": np.asarray(arr.get("material", np.zeros(n)), dtype=np.int64),
+            "material_names": np.array([m.name for m in getattr(sim, "materials", [])], dtype=str),
+            "i": np.asarray(c["i"], dtype=np.int64), "j": np.asarray(c["j"], dtype=np.int64),
+            "point": np.asarray(c["point"], dtype=float).reshape(-1, 3),
+            "normal_force": np.asarray(c["normal_force"], dtype=float).reshape(-1, 3),
+            "shear_force": np.asarray(c["shear_force"], dtype=float).reshape(-1, 3),
+            "overlap": np.asarray(c["overlap"], dtype=float).reshape(-1),
+            "boundary_kind": np.array([type(w).__name__ for w in walls], dtype=str),
+            "boundary_centre": centre, "boundary_half_extents": half}
+
+
+class ContactSnapshots:
+    """Contact snapshots of a loading run: ``initial`` at :meth:`start`,
+    one per named time ``at`` (s after the start, e.g. the peak load), and
+    ``end`` at :meth:`finish`.
+
+    The named frames are taken by a fix every ``every`` steps, at the first
+    call at or after their time, so they lag by less than ``every`` steps.
+    """
+
+    def __init__(self, at: dict | None = None, *, every: int = 10):
+        self.at = {str(k): float(v) for k, v in (at or {}).items()}
+        for k, v in self.at.items():
+            if not np.isfinite(v) or v < 0:
+                raise DemInputError(f"snapshot time must be >= 0 s, got {v!r}", key=k)
+        self.every = int(every)
+        self.frames: dict[str, dict] = {}
+        self._t0 = None
+
+    def start(self, sim) -> None:
+        self._t0 = float(sim.time)
+        self.frames["initial"] = contact_snapshot(sim)
+        if self.at:
+            sim.add_fix(self._check, every=self.every)
+
+    def _check(self, sim) -> None:
+        for name, t in self.at.items():
+            if name not in self.frames and sim.time - self._t0 >= t:
+                self.frames[name] = contact_snapshot(sim)
+
+    def finish(self, sim) -> None:
+        self._check(sim)
+        self.frames["end"] = contact_snapshot(sim)
+
+    def save(self, path, attrs: dict | None = None) -> Path:
+        return write_contact_snapshots(path, self.frames, t0=self._t0 or 0.0, attrs=attrs)
+
+
+def write_contact_snapshots(path, frames: dict, *, t0: float = 0.0, attrs: dict | None = None) -> Path:
+    """Write named :func:`contact_snapshot` frames to one netCDF (atomic).
+
+    Layout: dimensions ``snapshot`` (names), ``particle``, ``spatial``,
+    ``boundary`` and ``contact`` (the contacts of all snapshots one after
+    the other, a CF contiguous ragged array counted by ``contact_count``);
+    ``time(snapshot)`` s since ``t0``; ``position(snapshot, particle,
+    spatial)`` m; ``radius``, ``body``, ``material`` (its ``names``
+    attribute lists the material names, by index); ``contact_i``, ``contact_j``,
+    ``contact_point``, ``normal_force``, ``shear_force`` (N, on ``i``),
+    ``overlap``; ``boundary_kind``, ``boundary_centre(snapshot, boundary,
+    spatial)``, ``boundary_half_extents``.  The particle set must not change
+    between frames."""
+    if not frames:
+        raise DemInputError("no snapshots to write", key="frames")
+    names = list(frames)
+    first = frames[names[0]]
+    n = len(first["radius"])
+    for k in names:
+        if len(frames[k]["radius"]) != n:
+            raise DemInputError(f"has {len(frames[k]['radius'])} particles, {names[0]!r} has {n}",
+                                key=k)
+    cat = {key: np.concatenate([frames[k][key] for k in names]) for key in
+           ("i", "j", "point", "normal_force", "shear_force", "overlap")}
+    count = np.array([len(frames[k]["i"]) for k in names], dtype=np.int64)
+    nb = len(first["boundary_kind"])
+    ds = xr.Dataset(coords={
+        "snapshot": ("snapshot", np.array(names, dtype=str)),
+        "spatial": ("spatial", np.array(["x", "y", "z"])),
+        "time": ("snapshot", np.array([frames[k]["time"] - t0 for k in names]),
+                 {"units": "s", "long_name": "time since the load start", "axis": "T"}),
+    })
+    ds["position"] = (("snapshot", "particle", "spatial"),
+                      np.stack([frames[k]["position"] for k in names]), {"units": "m"})
+    ds["radius"] = ("particle", first["radius"], {"units": "m"})
+    ds["body"] = ("particle", first["body"], {"units": "1",
+                                              "long_name": "clump index (-1: free sphere)"})
+    ds["material"] = ("particle", first["material"], {"units": "1", "long_name": "material index",
+                                                      "names": " ".join(first["material_names"])})
+    ds["contact_count"] = ("snapshot", count, {"sample_dimension": "contact",
+                                               "long_name": "contacts of each snapshot"})
+    ds["contact_i"] = ("contact", cat["i"], {"long_name": "sphere index"})
+    ds["contact_j"] = ("contact", cat["j"], {"long_name": "sphere index; -1 - b for boundary b"})
+    for key, long in (("point", "contact point"), ("normal_force", "normal force on i"),
+                      ("shear_force", "tangential force on i")):
+        name = "contact_point" if key == "point" else key
+        ds[name] = (("contact", "spatial"), cat[key],
+                    {"units": "m" if key == "point" else "N", "long_name": long})
+    ds["overlap"] = ("contact", cat["overlap"], {"units": "m"})
+    ds["boundary_kind"] = ("boundary", first["boundary_kind"].astype(str))
+    ds["boundary_centre"] = (("snapshot", "boundary", "spatial"),
+                             np.stack([frames[k]["boundary_centre"] for k in names]).reshape(
+                                 len(names), nb, 3), {"units": "m"})
+    ds["boundary_half_extents"] = (("boundary", "spatial"),
+                                   first["boundary_half_extents"].reshape(nb, 3), {"units": "m"})
+    ds.attrs.update({"Conventions": "CF-1.10", "title": "DEM contact snapshots",
+                     "source": "dem_core"})
+    ds.attrs.update({k: _attr_value(v) for k, v in (attrs or {}).items()})
+    return write_dataset(ds, path)
+
+
+def read_contact_snapshots(path) -> xr.Dataset:
+    """Read a file written by :func:`write_contact_snapshots` (in memory)."""
+    return read_snapshots(path)
+
+
+def snapshot_contacts(ds: xr.Dataset, name: str) -> dict:
+    """The contact arrays of snapshot ``name`` of a contact-snapshot
+    dataset: ``i``, ``j``, ``point``, ``normal_force``, ``shear_force``,
+    ``overlap`` and that frame's ``position``."""
+    names = [str(v) for v in ds["snapshot"].values]
+    if name not in names:
+        raise DemInputError(f"no snapshot {name!r} (has {', '.join(names)})", key="snapshot")
+    k = names.index(name)
+    count = ds["contact_count"].values
+    lo, hi = int(count[:k].sum()), int(count[:k + 1].sum())
+    out = {"i": ds["contact_i"].values[lo:hi], "j": ds["contact_j"].values[lo:hi],
+           "point": ds["contact_point"].values[lo:hi], "normal_force": ds["normal_force"].values[lo:hi],
+           "shear_force": ds["shear_force"].values[lo:hi], "overlap": ds["overlap"].values[lo:hi],
+           "position": ds["position"].values[k]}
+    return out

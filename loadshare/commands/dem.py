@@ -12,6 +12,7 @@ import importlib
 DEM_COMMANDS = {
     "run": ("loadshare.commands.dem_run",
             "one passage's rail-seat load on a DEM bed, compared with the measured response"),
+    "report": ("loadshare.commands.dem_report", "Section 4.3 analyses of DEM runs, clean beside sandy"),
 }
 
 

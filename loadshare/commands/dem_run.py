@@ -4,7 +4,8 @@ Drives the DEM ballast-bed slice (:mod:`loadshare.dem.bridge`) by the
 measured rail-seat load of one sleeper during one passage and compares the
 simulated sleeper displacement and ballast acceleration with the measured
 ones.  Writes ``OUTDIR/dem_result.nc`` (simulated histories),
-``OUTDIR/dem_measured.nc``, ``OUTDIR/vtk/*.pvd`` (ParaView series),
+``OUTDIR/dem_measured.nc``, ``OUTDIR/dem_contacts.nc`` (contacts and
+positions at the load start, the peak load and the end), ``OUTDIR/vtk/*.pvd`` (ParaView series),
 ``OUTDIR/dem_comparison.png`` and ``OUTDIR/dem_comparison.json``, and
 prints the comparison.
 """
@@ -83,7 +84,11 @@ def run(args) -> int:
                            settle_max_s=args.settle_max, mu_rolling=args.rolling,
                            vtk_dir=None if args.no_vtk else str(out / "vtk"),
                            progress=not args.quiet)
-    sim = simulate_ballast_bed(t[m], p[m], cfg)
+    from dem_core.output import ContactSnapshots
+
+    # the contact network at the peak load and at the end, for the Section 4.3 analyses
+    snaps = ContactSnapshots({"peak": float(t[m][np.argmax(p[m])] - t[m][0])})
+    sim = simulate_ballast_bed(t[m], p[m], cfg, snapshots=snaps)
     # measured histories on the simulation's clock (origin at the first load sample)
     meas = h["measured"]
     t0 = float(t[m][0])
@@ -104,6 +109,8 @@ def run(args) -> int:
     sim.attrs["start_in_passage_s"] = t0
     write_dataset(sim, out / "dem_result.nc")
     write_dataset(meas, out / "dem_measured.nc")
+    snaps.save(out / "dem_contacts.nc", attrs={"passage": str(args.passage),
+                                                 "sleeper": str(args.sleeper)})
     from loadshare.atomic import write_text
 
     write_text(out / "dem_comparison.json", json.dumps(c, indent=2, default=float))

@@ -236,7 +236,8 @@ def _lowpass(t, y, fc):
     return sosfiltfilt(sos, np.asarray(y, dtype=float))
 
 
-def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = None) -> xr.Dataset:
+def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = None, *,
+                         snapshots=None) -> xr.Dataset:
     """Settle a ballast bed, drive its sleeper by a rail-seat load history.
 
     Parameters
@@ -248,6 +249,9 @@ def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = 
         Rail-seat load (N, positive = compressive, pushing the sleeper
         down); the slice receives ``config.effective_load_fraction`` of it.
     config : BallastBedConfig, optional
+    snapshots : object with ``start(sim)`` and ``finish(sim)``, optional
+        Called at the load start and at the end of the load phase (e.g. a
+        :class:`dem_core.output.ContactSnapshots`).
 
     Returns
     -------
@@ -292,12 +296,12 @@ def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = 
     numba.set_num_threads(int(cfg.threads) if cfg.threads else
                           (1 if len(radii) < 4000 else threads_before))
     try:
-        return _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h)
+        return _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h, snapshots)
     finally:
         numba.set_num_threads(threads_before)
 
 
-def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h):
+def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h, snapshots=None):
     import dem_core as dc
     from dem_core.energy import EnergyTracker
     from dem_core.vtk import SimulationVTKWriter
@@ -417,8 +421,12 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h):
         writer = SimulationVTKWriter(cfg.vtk_dir, "ballast_bed")
         writer.write(sim)
         sim.add_fix(writer, every=max(1, int(round(1.0 / (cfg.vtk_rate_hz * dt)))))
+    if snapshots is not None:
+        snapshots.start(sim)
     t_run = _time.perf_counter()
     sim.run(steps=nsteps, dt=dt, progress=cfg.progress)
+    if snapshots is not None:
+        snapshots.finish(sim)
     run_wall = _time.perf_counter() - t_run
     if rec["step"][-1] != sim.step_count:
         sample(sim)
