@@ -164,3 +164,13 @@ def test_energy_per_stage_sums_to_the_total():
         assert per[k].shape == (6,)
         assert np.sum(per[k]) == pytest.approx(at[k][-1] - at[k][0], abs=1e-12)
     assert np.all(per["friction"] >= 0)
+
+
+def test_stages_of_a_longer_train_take_the_first_bogie():
+    # three wheels on a plateau (influence lines wider than the axle spacing)
+    t = np.linspace(0.0, 0.75, 3751)
+    p = _bogie(t, peaks=(0.24, 0.39, 0.54), height=(40e3, 43e3, 41e3), w=0.065, base=0.0)
+    st = detect_stages(t, p)
+    assert st.time[2] == pytest.approx(0.24, abs=0.01) and st.time[4] == pytest.approx(0.39, abs=0.01)
+    # F: the trough before the third wheel, which stage 6 then holds
+    assert st.time[5] == pytest.approx(0.465, abs=0.01) and st.later_wheels == 1

@@ -218,5 +218,9 @@ def test_dem_command_end_to_end(tmp_path, capsys):
     res.close()
     assert (out / "dem_comparison.png").stat().st_size > 1000
     assert (out / "vtk" / "ballast_bed_particles.pvd").exists()
+    con = xr.open_dataset(out / "dem_contacts.nc")
+    assert [str(v) for v in con["snapshot"].values] == ["initial", "peak", "end"]
+    assert int(con["contact_count"].sum()) == con.sizes["contact"] > 0
+    con.close()
     assert main(["dem", "run", str(tmp_path / "missing.nc"), "--sleeper", "4", "--passage", "P1",
                  "-o", str(out)]) == 2

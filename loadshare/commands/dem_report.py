@@ -174,6 +174,7 @@ def analyse_run(run: dict, *, snapshot="peak", bins=None, distinct=True, vertica
     ref, disp = an.particle_displacements(con["position"].values[0], c["position"], body)
     amp = np.linalg.norm(disp, axis=1)
     out["max_displacement_m"] = float(amp[ballast].max()) if ballast.any() else math.nan
+    out["median_displacement_m"] = float(np.median(amp[ballast])) if ballast.any() else math.nan
     lo, hi = ref.min(axis=0), ref.max(axis=0)
     mid = 0.5 * (lo + hi)
     vn = vertical_normal
@@ -313,7 +314,7 @@ def render(results: list[dict], rows, vtk: dict) -> str:
                      + ", ".join(html.escape(r["label"]) for r in results) + ").</p>")
     parts.append("<h2>Contact forces (Figs. 17-18)</h2>")
     parts.append(_table(
-        ["run", "contacts", "max force under the sleeper", "its normal / tangential part",
+        ["run", "contacts (with boundaries)", "max force under the sleeper", "its normal / tangential part",
          "contacts under the sleeper", "max normal (pairs)", "max tangential (pairs)",
          "max normal / max tangential", "ParaView field"],
         [[html.escape(r["label"]), str(len(r["contacts"]["i"])),
@@ -347,10 +348,11 @@ def render(results: list[dict], rows, vtk: dict) -> str:
                  f"normal to {ln}, {1e3 * LATERAL['thickness']:.0f} mm thick, "
                  f"{1e3 * LATERAL['spacing']:.0f} mm apart; both centred on the bed. Arrows: the "
                  "direction in the section plane.</p>")
-    parts.append(_table(["run", "max displacement"] +
+    parts.append(_table(["run", "max displacement", "median"] +
                         [f"vertical section {k + 1}: n / max" for k in range(VERTICAL["count"])] +
                         [f"lateral section {k + 1}: n / max" for k in range(LATERAL["count"])],
-                        [[html.escape(r["label"]), _fmt(1e3 * r["max_displacement_m"], "mm")] +
+                        [[html.escape(r["label"]), _fmt(1e3 * r["max_displacement_m"], "mm"),
+                          _fmt(1e3 * r["median_displacement_m"], "mm")] +
                          [f"{s['n']} / {_fmt(1e3 * s['max_amplitude'], 'mm')}"
                           for s in r["vertical_sections"] + r["lateral_sections"]]
                          for r in results]))
@@ -376,6 +378,9 @@ def render(results: list[dict], rows, vtk: dict) -> str:
         body.append(["all stages (A-G)", f"{st.time[0]:.4f}-{st.time[-1]:.4f}"] +
                     [f"{float(np.sum(r['energy_per_stage'][n])):.4g}" for n in terms])
         parts.append(f"<h3>{html.escape(r['label'])}: change of each term per stage (J)</h3>")
+        if st.later_wheels:
+            parts.append(f"<p>Stage 6 also holds {st.later_wheels} later wheel(s): the record is "
+                         "longer than one bogie.</p>")
         parts.append(_table(["stage", "time (s)"] + [html.escape(ENERGY_TERMS[n]) for n in terms],
                             body))
     parts.append("</body></html>")
@@ -391,6 +396,7 @@ def _jsonable(r: dict) -> dict:
             "coordination": {k: r["coordination"][k] for k in
                              ("mean", "variance", "max", "min", "n_particles", "counting")},
             "max_displacement_mm": 1e3 * r["max_displacement_m"],
+            "median_displacement_mm": 1e3 * r["median_displacement_m"],
             "stages": r["stages"].as_dict(),
             "energy_per_stage_J": {k: [float(x) for x in v] for k, v in r["energy_per_stage"].items()}}
 

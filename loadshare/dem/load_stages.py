@@ -10,15 +10,19 @@ history ``P(t)`` (N):
 * C: the first wheel's peak (the paper's Wheel 2);
 * D: the least load between the two peaks;
 * E: the second wheel's peak (Wheel 1);
-* F: after E, the load first falls back to the level of B;
+* F: after E, the load first falls back to the level of B, or its least
+  value before a further wheel's peak, whichever comes first;
 * G: the end of the record.
 
 Stages 1-6 are A-B (before loading), B-C (loaded by Wheel 2), C-D
 (unloaded by Wheel 2), D-E (loaded by Wheel 1), E-F (unloaded by Wheel 1)
 and F-G (the unloading stage: the unloaded bed settling, as A-B is the
 bed before the load).  The two wheels are the two consecutive
-peaks of prominence at least ``prominence`` of the load range with the
-largest smaller peak (the bogie's two axles).
+peaks of the record (the first bogie over the sleeper): local maxima of
+at least ``height`` of the largest, of prominence at least ``prominence``
+of the load range, ``min_separation_s`` apart.  Wheels after E fall in
+stage 6 (``LoadStages.later_wheels`` counts them): choose a record of one
+bogie to compare with Fig. 21.
 
 The energy terms (Eqs. 16-23: ``W`` boundary work, ``E_s`` strain Eq. 17,
 ``E_k`` kinetic Eqs. 18-19, ``E_f`` friction Eqs. 20-21, ``E_d`` dashpot
@@ -45,17 +49,20 @@ class LoadStages:
 
     index: np.ndarray
     time: np.ndarray
+    later_wheels: int = 0
 
     def stage_bounds(self) -> list[tuple[float, float]]:
         return [(float(self.time[k]), float(self.time[k + 1])) for k in range(6)]
 
     def as_dict(self) -> dict:
         return {"points": {p: float(t) for p, t in zip(POINTS, self.time)},
+                "later_wheels": int(self.later_wheels),
                 "stages": [{"stage": k + 1, "name": STAGE_NAMES[k], "start_s": a, "end_s": b}
                            for k, (a, b) in enumerate(self.stage_bounds())]}
 
 
-def detect_stages(t, load, *, rise: float = 0.05, prominence: float = 0.2) -> LoadStages:
+def detect_stages(t, load, *, rise: float = 0.05, prominence: float = 0.05, height: float = 0.3,
+                  min_separation_s: float = 0.02) -> LoadStages:
     """Points A-G of a two-wheel load history (see the module doc)."""
     from scipy.signal import find_peaks
 
@@ -71,24 +78,28 @@ def detect_stages(t, load, *, rise: float = 0.05, prominence: float = 0.2) -> Lo
     span = float(p.max() - p.min())
     if not span > 0:
         raise InputError("the load is constant: no wheels to find", key="load")
-    pk, _ = find_peaks(np.concatenate([[-np.inf], p, [-np.inf]]), prominence=prominence * span)
+    dt = float(np.median(np.diff(t)))
+    pk, _ = find_peaks(np.concatenate([[-np.inf], p, [-np.inf]]), prominence=prominence * span,
+                       height=p.min() + height * span, distance=max(1, int(min_separation_s / dt)))
     pk = pk - 1
     if pk.size < 2:
         raise InputError(f"found {pk.size} wheel peak(s) in the load history; the six stages "
                          "need a bogie's two", key="load")
-    pair = int(np.argmax(np.minimum(p[pk[:-1]], p[pk[1:]])))
-    c, e = int(pk[pair]), int(pk[pair + 1])
+    c, e = int(pk[0]), int(pk[1])
     d = c + int(np.argmin(p[c:e + 1]))
     p0 = p[0]
-    below = np.nonzero(p[:c + 1] <= p0 + rise * (p[c] - p0))[0]
+    level = p0 + rise * (p[c] - p0)
+    below = np.nonzero(p[:c + 1] <= level)[0]
     b = int(below[-1]) if below.size else 0
-    after = np.nonzero(p[e:] <= p0 + rise * (p[c] - p0))[0]
-    f = e + int(after[0]) if after.size else p.size - 1
+    end = int(pk[2]) if pk.size > 2 else p.size - 1
+    after = np.nonzero(p[e:end + 1] <= level)[0]
+    f = e + int(after[0]) if after.size else (e + int(np.argmin(p[e:end + 1])) if pk.size > 2
+                                              else p.size - 1)
     g = p.size - 1
     idx = np.array([0, b, c, d, e, f, g], dtype=np.int64)
     if np.any(np.diff(idx) < 0):
         raise InputError(f"load stages out of order (indices {idx.tolist()})", key="load")
-    return LoadStages(index=idx, time=t[idx])
+    return LoadStages(index=idx, time=t[idx], later_wheels=int(pk.size - 2))
 
 
 def energy_per_stage(t, energies: dict, stages: LoadStages) -> dict:
