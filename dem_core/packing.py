@@ -58,3 +58,26 @@ def random_nonoverlapping(box_min, box_max, radii, seed=0, max_tries=2000):
         pos[idx] = p
         placed.append(idx)
     return pos
+
+
+def slab_porosity(positions, radii, box_min, box_max, z0, z1) -> float:
+    """Porosity (-) of the slab ``z0 <= z <= z1`` of the box ``[box_min,
+    box_max]`` (m): one minus the solid volume inside the slab over the slab
+    volume.  Each sphere's part in the slab is exact (spherical caps,
+    ``V = pi h^2 (3 R - h) / 3`` for a cap of height ``h``); the spheres are
+    taken as inside the box laterally (they are, between walls).  Keep the
+    slab a few radii from the floor and the free surface, where the packing
+    is not yet the bulk's."""
+    x = np.asarray(positions, dtype=float).reshape(-1, 3)
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    lo, hi = np.asarray(box_min, dtype=float), np.asarray(box_max, dtype=float)
+    if not z1 > z0:
+        raise DemInputError("needs z1 > z0", key="slab_porosity")
+
+    def below(z):
+        """Volume of each sphere below height z."""
+        h = np.clip(z - (x[:, 2] - r), 0.0, 2.0 * r)
+        return np.pi * h * h * (3.0 * r - h) / 3.0
+
+    solid = float(np.sum(below(z1) - below(z0)))
+    return 1.0 - solid / ((hi[0] - lo[0]) * (hi[1] - lo[1]) * (z1 - z0))
