@@ -24,6 +24,7 @@ COMMANDS = {
     "compare": ("loadshare.commands.compare", "difference of sharing ratios between two campaigns"),
     "report": ("loadshare.commands.report", "self-contained HTML report of a campaign"),
     "loop": ("loadshare.commands.loop", "close the loop: residual, cause, added effect, error before/after"),
+    "batch": ("loadshare.commands.batch", "many campaigns as tasks on a dask cluster: one table, one index page"),
     "dem": ("loadshare.commands.dem", "DEM ballast-bed runs driven by a measured rail-seat load"),
 }
 
