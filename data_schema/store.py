@@ -22,7 +22,11 @@ from .layout import PASSAGES
 _CAN_SKIP_INDEXES = "create_default_indexes" in inspect.signature(xr.open_datatree).parameters
 
 
-def open_campaign(path, chunks=None, *, indexes=True) -> xr.DataTree:
+#: chunk cache per variable [bytes] of a campaign opened for windowed reads
+WINDOW_CHUNK_CACHE = 1 << 21
+
+
+def open_campaign(path, chunks=None, *, indexes=True, time_index=True) -> xr.DataTree:
     """Open a campaign file lazily.
 
     ``chunks`` is handed to xarray: ``None`` gives lazily indexed arrays
@@ -32,6 +36,9 @@ def open_campaign(path, chunks=None, *, indexes=True) -> xr.DataTree:
     (``decode_times=False``).  ``indexes=False`` skips building the
     coordinate indexes, which reads every time coordinate in full: for a
     look at the structure only (validation, a summary) of a large file.
+    ``time_index=False`` builds every index but those of ``time``: a
+    campaign larger than memory is then read window by window (the time
+    coordinates stay on disk, 8 bytes per sample and stream).
     """
     path = Path(path)
     if not path.is_file():
@@ -41,10 +48,30 @@ def open_campaign(path, chunks=None, *, indexes=True) -> xr.DataTree:
     if not magic.startswith(b"\x89HDF\r\n\x1a\n"):
         raise CampaignFileError(f"{path}: not a netCDF4 campaign file")
     try:
-        kw = {} if indexes or not _CAN_SKIP_INDEXES else {"create_default_indexes": False}
-        return xr.open_datatree(path, engine="netcdf4", decode_times=False, chunks=chunks, **kw)
+        lazy_time = indexes and not time_index and _CAN_SKIP_INDEXES
+        if not time_index:
+            # windows are read in time order, so a variable needs room for about one
+            # chunk; the library's default (16 MiB per variable) would make memory grow
+            # with the number of channels times the chunks a window spans
+            import netCDF4
+
+            netCDF4.set_chunk_cache(WINDOW_CHUNK_CACHE, 37, 1.0)
+        kw = {} if (indexes and not lazy_time) or not _CAN_SKIP_INDEXES else {"create_default_indexes": False}
+        tree = xr.open_datatree(path, engine="netcdf4", decode_times=False, chunks=chunks, **kw)
+        if lazy_time:
+            indexed = tree.map_over_datasets(_index_all_but_time)
+            indexed.set_close(tree.close)
+            tree = indexed
+        return tree
     except (OSError, ValueError) as exc:
         raise CampaignFileError(f"{path}: cannot be opened as a campaign ({exc})") from None
+
+
+def _index_all_but_time(ds):
+    for dim in ds.dims:
+        if dim != "time" and dim in ds.coords and dim not in ds.xindexes:
+            ds = ds.set_xindex(dim)
+    return ds
 
 
 def _temporary_beside(path: Path) -> Path:
@@ -100,6 +127,12 @@ def _copy_group(src, dst, skip, slice_len=1 << 20):
         out = dst.createVariable(name, var.datatype, var.dimensions, fill_value=fill, **kw)
         out.set_auto_maskandscale(False)
         out.setncatts(attrs)
+        if isinstance(chunking, (list, tuple)):
+            # copied in order, so one chunk of room each: memory stays that of one slice,
+            # not of every variable's cache held until the file closes
+            room = int(np.prod(chunking)) * var.dtype.itemsize + (1 << 16) if var.dtype != str else 1 << 20
+            for v in (var, out):
+                v.set_var_chunk_cache(size=room, nelems=37, preemption=1.0)
         if var.ndim == 0:
             out.assignValue(var.getValue())
         elif var.ndim == 1 or var.dtype == str:

@@ -160,7 +160,7 @@ def _analyse(source: Path, out_dir: Path, st: BatchSettings) -> dict:
     else:
         nc = source
     try:
-        tree = data_schema.open_campaign(nc)
+        tree = data_schema.open_campaign(nc, time_index=False)
     except data_schema.CampaignFileError as exc:
         raise InputError(str(exc).split(": ", 1)[-1], file=nc) from None
     try:

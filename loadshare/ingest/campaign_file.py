@@ -29,14 +29,14 @@ def opened_campaign(path):
             nc = Path(tmp) / "campaign.nc"
             ingest_campaign(path, nc, progress=False)
             annotate(nc)
-            tree = data_schema.open_campaign(nc)
+            tree = data_schema.open_campaign(nc, time_index=False)
             try:
                 yield tree
             finally:
                 _close(tree)
         return
     try:
-        tree = data_schema.open_campaign(path)
+        tree = data_schema.open_campaign(path, time_index=False)
     except (OSError, ValueError) as exc:
         raise InputError(f"not a readable campaign netCDF file ({exc})", file=path) from None
     try:

@@ -133,13 +133,12 @@ def _block_mean(t, w, block_s, t_lo):
 
 
 def _stream_span(tree, channel):
-    da = data_schema.signal(tree, channel)
-    t = da["time"].values
-    return float(t[0]), float(t[-1])
+    t = data_schema.signal(tree, channel)["time"]
+    return float(t[0]), float(t[-1])  # the ends only: the coordinate may be on disk
 
 
 def find_active_windows(tree, sleepers, *, block_s=0.1, k_noise=12.0, rel_threshold=0.01,
-                        baseline_s=60.0, min_gap_s=3.0, min_len_s=0.3, pad_s=1.0, chunk_s=600.0):
+                        baseline_s=60.0, min_gap_s=3.0, min_len_s=0.3, pad_s=1.0, chunk_s=60.0):
     """Time windows [t0, t1] (s) that hold train activity, from the data alone.
 
     Activity of a block is the largest departure, over sleepers, of the
@@ -683,7 +682,7 @@ def passages_dataset(passages: list[Passage]):
 
 def annotate(path) -> list[Passage]:
     """Find the passages of the campaign file at ``path`` and store them in it."""
-    tree = data_schema.open_campaign(path)
+    tree = data_schema.open_campaign(path, time_index=False)
     try:
         ps = find_passages(tree)
     finally:

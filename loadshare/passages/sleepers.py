@@ -18,9 +18,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import weakref
+
 import numpy as np
 
 import data_schema
+from data_schema.layout import SENSORS
+
+#: one time sample in this many is kept per stream to find where a window starts: the
+#: file's chunk length, so that a window reads about one chunk of time more than it needs
+LOOKUP_STEP = 1 << 18
+_lookups: dict = {}  # id(tree) -> lookups, dropped with the tree (a DataTree is not hashable)
 
 
 @dataclass(frozen=True)
@@ -80,13 +88,44 @@ def sleeper_channels(tree) -> list[SleeperChannels]:
     return out
 
 
+def _coarse_times(tree, channel, da):
+    """Every ``LOOKUP_STEP``-th time of the stream of ``channel`` (read once per tree and stream)."""
+    per_tree = _lookups.get(id(tree))
+    if per_tree is None:
+        per_tree = _lookups[id(tree)] = {}
+        weakref.finalize(tree, _lookups.pop, id(tree), None)
+    if "streams" not in per_tree:
+        sensors = tree[SENSORS].ds
+        per_tree["streams"] = dict(zip((str(c) for c in sensors["channel"].values),
+                                       (str(s) for s in sensors["stream"].values)))
+    key = per_tree["streams"][channel]
+    if key not in per_tree:
+        per_tree[key] = np.asarray(da["time"][::LOOKUP_STEP].values, dtype=float)
+    return per_tree[key]
+
+
 def window(tree, channel: str, t0: float, t1: float):
-    """Samples of ``channel`` with ``t0 <= time <= t1``: (time [s], values [SI])."""
+    """Samples of ``channel`` with ``t0 <= time <= t1`` and the first sample after:
+    (time [s], values [SI]).
+
+    Only the window is read: where the time coordinate is not held in memory
+    (``open_campaign(..., time_index=False)``) the window is found from a
+    coarse lookup of one time in ``LOOKUP_STEP``, then within the chunks it
+    spans, so memory follows the window and not the campaign.
+    """
     da = data_schema.signal(tree, channel)
-    t = np.asarray(da["time"].values, dtype=float)
-    i0, i1 = np.searchsorted(t, [t0, t1], side="left")
-    i1 = min(i1 + 1, t.size)
-    return t[i0:i1], np.asarray(da[i0:i1].values, dtype=float)
+    n = da.sizes["time"]
+    if "time" in da.xindexes:
+        t_all = np.asarray(da["time"].values, dtype=float)
+        j0, j1 = 0, n
+    else:
+        coarse = _coarse_times(tree, channel, da)
+        j0 = max(0, int(np.searchsorted(coarse, t0, side="left")) - 1) * LOOKUP_STEP
+        j1 = min(n, int(np.searchsorted(coarse, t1, side="right")) * LOOKUP_STEP + 1)
+        t_all = np.asarray(da["time"][j0:j1].values, dtype=float)
+    i0, i1 = np.searchsorted(t_all, [t0, t1], side="left")
+    i1 = min(i1 + 1, t_all.size)
+    return t_all[i0:i1], np.asarray(da[j0 + i0:j0 + i1].values, dtype=float)
 
 
 def sleeper_displacement(tree, sleeper: SleeperChannels, t0: float, t1: float):

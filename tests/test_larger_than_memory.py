@@ -1,0 +1,100 @@
+"""Ingest and share a campaign several times larger than the memory they are allowed.
+
+A child process first ingests and shares a short campaign (every kernel
+compiled, every library mapped) and takes its peak address space as the
+baseline; it then limits its address space (``RLIMIT_AS``) to the baseline
+plus a margin several times smaller than the long campaign, ingests and
+shares the long one (the same trains, with quiet continuous logging between
+them), shows that the limit bites (the signals read whole do not fit), lifts the
+limit and computes the ratios again the way a small campaign is read (the
+whole time coordinate in memory): they must be equal.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+MARGIN = 64 << 20  # bytes of address space above the baseline
+
+CHILD = textwrap.dedent('''
+    import json, resource, sys
+    from pathlib import Path
+
+    import numpy as np
+    import xarray as xr
+
+    import data_schema
+    from loadshare.ingest.campaign_file import opened_campaign
+    from loadshare.ingest.campaign_writer import ingest_campaign
+    from loadshare.passages.finder import annotate
+    from loadshare.sharing.campaign_sharing import ShareConfig, compute_sharing
+
+    small, big, work, margin = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
+    cfg = ShareConfig(n_boot=20)
+
+    def vm_peak():
+        for line in open("/proc/self/status"):
+            if line.startswith("VmPeak:"):
+                return int(line.split()[1]) * 1024
+
+    def ratios(res):
+        return {"single": res["single"]["ratio_pct"], "single_ci": res["single"]["ci95_pct"],
+                "dual": res["dual"].get("ratio_pct")}
+
+    def ingest_share(folder, nc):
+        ingest_campaign(folder, nc, progress=False)
+        annotate(nc)
+        with opened_campaign(nc) as tree:
+            return ratios(compute_sharing(tree, cfg).to_json())
+
+    ingest_share(small, work / "small.nc")
+    base = vm_peak()
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    resource.setrlimit(resource.RLIMIT_AS, (base + margin, hard))
+    limited = ingest_share(big, work / "big.nc")
+    streams = list(data_schema.streams(data_schema.open_campaign(work / "big.nc", time_index=False)))
+    try:
+        held = [xr.open_dataset(work / "big.nc", group="signals/" + s).load() for s in streams]
+        whole_fits = True
+    except MemoryError:
+        whole_fits = False
+    resource.setrlimit(resource.RLIMIT_AS, (hard, hard))
+    tree = data_schema.open_campaign(work / "big.nc")
+    reference = ratios(compute_sharing(tree, cfg).to_json())
+    print(json.dumps({"base": base, "limited": limited, "reference": reference, "whole_fits": whole_fits,
+                      "nc_bytes": (work / "big.nc").stat().st_size}))
+''')
+
+
+def _campaign(folder: Path, interval_s: float):
+    from loadshare.synth import SynthConfig, generate, write_campaign
+
+    # continuous logging: the same three trains, with quiet track of interval_s between them
+    cfg = SynthConfig.preset("clean", n_passages=3, seed=3, n_wagons=1, log_layout="continuous",
+                             passage_interval_s=interval_s, fmt="tdms", acc_rate_hz=2000.0)
+    write_campaign(generate(cfg), folder)
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS and /proc/self/status are Linux's")
+def test_ingest_and_share_under_a_memory_limit(tmp_path):
+    _campaign(tmp_path / "short", 45.0)  # streams longer than one read slice, as the long one
+    raw_bytes = _campaign(tmp_path / "long", 270.0)
+    assert raw_bytes > 3 * MARGIN
+    env = dict(os.environ, MALLOC_ARENA_MAX="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               MKL_NUM_THREADS="1", NUMBA_NUM_THREADS="1",
+               PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1]), os.environ.get("PYTHONPATH", "")]))
+    run = subprocess.run([sys.executable, "-c", CHILD, str(tmp_path / "short"), str(tmp_path / "long"),
+                          str(tmp_path), str(MARGIN)], capture_output=True, text=True, env=env, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    out = json.loads(run.stdout.strip().splitlines()[-1])
+    assert not out["whole_fits"], "the memory limit does not bite: the test proves nothing"
+    assert out["limited"] == out["reference"]
+    assert out["nc_bytes"] > 2 * MARGIN  # float32 in the file, the loggers' doubles in the raw logs
