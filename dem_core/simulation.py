@@ -511,7 +511,9 @@ class Simulation:
             chunk=2000):
         """Advance by ``time`` (s) or ``steps`` steps of ``dt`` (s; default
         ``safety * critical_timestep()``).  Fixes run at their intervals;
-        ``progress=True`` draws a progress bar on stderr."""
+        ``progress`` is a callable ``progress(done, total, info)`` called
+        after each chunk of steps, or ``True`` for a plain bar on stderr
+        (drawn only when stderr is a terminal)."""
         if (time is None) == (steps is None):
             raise DemInputError("give exactly one of time or steps", key="run")
         dt = self._resolve_dt(dt, safety)
@@ -526,6 +528,7 @@ class Simulation:
             self._prime()
         done = 0
         t_start = _time.perf_counter()
+        report = _progress_reporter(progress)
         while done < steps:
             n = min(chunk, steps - done)
             for fn, every in self._fixes:
@@ -535,9 +538,10 @@ class Simulation:
             for fn, every in self._fixes:
                 if self.step_count % every == 0:
                     fn(self)
-            if progress:
-                _progress_bar(done, steps, _time.perf_counter() - t_start, self.time)
-        if progress:
+            if report:
+                elapsed = _time.perf_counter() - t_start
+                report(done, steps, f"t={self.time:.4g} s  {done / elapsed if elapsed > 0 else 0:,.0f} steps/s")
+        if report is _progress_bar:
             sys.stderr.write("\n")
         return self
 
@@ -565,8 +569,10 @@ class Simulation:
     def run_to_equilibrium(self, ratio=1e-4, max_steps=1_000_000, check_every=200, dt=None,
                            safety=0.3, progress=False):
         """Run until :meth:`unbalanced_force_ratio` <= ``ratio`` (checked every
-        ``check_every`` steps) or ``max_steps``; returns the final ratio."""
+        ``check_every`` steps) or ``max_steps``; returns the final ratio.
+        ``progress`` as in :meth:`run`, out of ``max_steps``."""
         dt = self._resolve_dt(dt, safety)
+        report = _progress_reporter(progress)
         done = 0
         r = self.unbalanced_force_ratio()
         while r > ratio and done < max_steps:
@@ -574,9 +580,9 @@ class Simulation:
             self.run(steps=n, dt=dt)
             done += n
             r = self.unbalanced_force_ratio()
-            if progress:
-                sys.stderr.write(f"\rstep {self.step_count}  unbalanced ratio {r:.3e}   ")
-        if progress:
+            if report:
+                report(done, max_steps, f"unbalanced ratio {r:.3e}")
+        if report is _progress_bar:
             sys.stderr.write("\n")
         return r
 
@@ -810,11 +816,22 @@ class Simulation:
             b["track"], b["whist"], b["wforce"], b["wfn"])
 
 
-def _progress_bar(done, total, elapsed, t):
+def _progress_reporter(progress):
+    """The callable behind a ``progress`` argument, or None for no progress.
+
+    The plain bar redraws its line with a carriage return, which belongs on a
+    terminal only: into a log file it would pile up, so there it is off.
+    """
+    if callable(progress):
+        return progress
+    if progress and getattr(sys.stderr, "isatty", lambda: False)():
+        return _progress_bar
+    return None
+
+
+def _progress_bar(done, total, info=""):
     width = 30
     frac = done / total if total else 1.0
     fill = int(width * frac)
-    rate = done / elapsed if elapsed > 0 else 0.0
-    sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {100 * frac:5.1f}%  "
-                     f"t={t:.4g} s  {rate:,.0f} steps/s ")
+    sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {100 * frac:5.1f}%  {info} ")
     sys.stderr.flush()

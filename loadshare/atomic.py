@@ -59,6 +59,10 @@ def _clean(o):
     return o
 
 
+def json_text(obj) -> str:
+    """``obj`` as indented JSON text (numpy values as numbers, NaN as null), ending in a newline."""
+    return json.dumps(_clean(json.loads(json.dumps(obj, default=_default))), indent=2) + "\n"
+
+
 def write_json(path, obj) -> Path:
-    text = json.dumps(_clean(json.loads(json.dumps(obj, default=_default))), indent=2)
-    return write_text(path, text + "\n")
+    return write_text(path, json_text(obj))

@@ -123,7 +123,7 @@ def test_json_contract_and_atomic_write(clean_result, tmp_path):
 
 
 def test_html_report_embeds_figures(clean_result, tmp_path):
-    from loadshare.loop.report import write_html
+    from loadshare.report.loop_html import write_html
 
     p = write_html(clean_result, tmp_path / "loop.html")
     text = p.read_text()

@@ -54,8 +54,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
-        parser.print_help()
-        return 0
+        # no command is a usage error: the help goes where errors go
+        parser.print_help(sys.stderr)
+        return 2
     debug = bool(getattr(args, "debug", False))
     if not debug:
         warnings.showwarning = _show_warning

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
 
 #: subcommand -> (module, one-line help)
 DEM_COMMANDS = {
@@ -29,6 +30,6 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     module = getattr(args, "_dem_module", None)
     if module is None:
-        args._dem_parser.print_help()
+        args._dem_parser.print_help(sys.stderr)
         return 2
     return importlib.import_module(module).run(args)

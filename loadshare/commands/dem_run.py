@@ -20,11 +20,11 @@ from loadshare.errors import InputError
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("campaign", help="canonical campaign netCDF (from loadshare ingest)")
-    parser.add_argument("--sleeper", required=True, help="sleeper label, e.g. 4")
-    parser.add_argument("--passage", required=True, help="passage identifier")
-    parser.add_argument("-o", "--out", required=True, help="output folder")
-    parser.add_argument("--side", default=None, help="rail seat side L/R (default: first found)")
+    parser.add_argument("campaign", help="canonical campaign netCDF file (from loadshare ingest)")
+    parser.add_argument("--sleeper", required=True, help="label of the sleeper whose measured rail-seat load drives the bed, e.g. 4")
+    parser.add_argument("--passage", required=True, help="identifier of the passage whose load history is used (as in loadshare info)")
+    parser.add_argument("-o", "--out", required=True, help="folder to write the simulated and measured histories, VTK series, figure and JSON into")
+    parser.add_argument("--side", default=None, help="rail seat side L or R whose load drives the bed (default: the first instrumented)")
     parser.add_argument("--duration", type=float, default=1.0,
                         help="simulated seconds of the load history (default 1.0)")
     parser.add_argument("--start", type=float, default=None,
@@ -32,23 +32,25 @@ def add_arguments(parser) -> None:
                              "before the load first rises)")
     parser.add_argument("--depth", type=float, default=None,
                         help="accelerometer depth below the sleeper (m; default: sensors.csv)")
-    parser.add_argument("--bed-depth", type=float, default=0.35, help="ballast depth (m)")
-    parser.add_argument("--grain", type=float, default=0.045, help="mean grain diameter (m)")
-    parser.add_argument("--box", type=float, default=0.30, help="plan size of the slice (m)")
+    parser.add_argument("--bed-depth", type=float, default=0.35, help="depth of the ballast bed under the sleeper in m (default 0.35)")
+    parser.add_argument("--grain", type=float, default=0.045, help="mean ballast grain diameter in m (default 0.045)")
+    parser.add_argument("--box", type=float, default=0.30, help="plan size (length and width) of the simulated slice of bed in m (default 0.30)")
     parser.add_argument("--rolling", type=float, default=0.4,
                         help="rolling friction coefficient standing in for grain angularity "
                              "(default 0.4)")
     parser.add_argument("--settle-max", type=float, default=3.0,
                         help="simulated seconds of settling at most (default 3)")
-    parser.add_argument("--threads", type=int, default=None, help="numba threads")
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--no-vtk", action="store_true", help="do not write the VTK series")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--threads", type=int, default=None, help="numba threads of the DEM kernels (default: 1 below 4000 grains, else all)")
+    parser.add_argument("--seed", type=int, default=1,
+                        help="seed of the grain sizes and packing, for a reproducible bed (default 1)")
+    parser.add_argument("--no-vtk", action="store_true", help="do not write the ParaView (VTK) series of the grains")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (by default one is drawn when standard error is a terminal)")
 
 
 def run(args) -> int:
     import data_schema
 
+    from loadshare.commands._output import StepProgress
     from loadshare.dem.bridge import (BallastBedConfig, compare, format_comparison, passage_histories,
                               simulate_ballast_bed)
 
@@ -82,8 +84,12 @@ def run(args) -> int:
                            max_duration_s=args.duration, seed=args.seed, threads=args.threads,
                            settle_max_s=args.settle_max, mu_rolling=args.rolling,
                            vtk_dir=None if args.no_vtk else str(out / "vtk"),
-                           progress=not args.quiet)
-    sim = simulate_ballast_bed(t[m], p[m], cfg)
+                           progress=False if args.quiet else StepProgress("DEM"))
+    try:
+        sim = simulate_ballast_bed(t[m], p[m], cfg)
+    finally:
+        if cfg.progress:
+            cfg.progress.close()
     # measured histories on the simulation's clock (origin at the first load sample)
     meas = h["measured"]
     t0 = float(t[m][0])

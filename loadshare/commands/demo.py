@@ -89,7 +89,7 @@ def run(args):
             extra = []
             if not args.no_loop and name != "clean":
                 from loadshare.loop import run_loop, write_json as write_loop_json
-                from loadshare.loop.report import html_section
+                from loadshare.report.loop_html import html_section
 
                 _say(f"[{name}] residual loop")
                 lr = run_loop(tree)

@@ -17,7 +17,11 @@ from loadshare.errors import InputError
 
 def add_arguments(parser):
     parser.add_argument("file", type=Path, help="campaign netCDF file (from loadshare ingest)")
-    parser.add_argument("--max-gaps", type=int, default=20, help="list at most this many long gaps (default 20)")
+    parser.add_argument("--max-gaps", type=int, default=20,
+                        help="list at most this many long gaps in the text summary (default 20)")
+    parser.add_argument("--json", nargs="?", const="-", default=None, metavar="OUT.json",
+                        help="write the summary as JSON instead of text: to standard output when given "
+                             "alone or as '-', else to this file")
 
 
 def _f(x, fmt=".3f"):
@@ -103,6 +107,61 @@ def summary(tree, max_gaps=20) -> str:
     return "\n".join(lines)
 
 
+def _num(x):
+    """A JSON number (NaN -> None) or the text as it is."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    return None if math.isnan(v) else v
+
+
+def as_json(tree) -> dict:
+    """What ``loadshare info`` prints, as a JSON-ready mapping (SI units, as in the file).
+
+    Keys: ``campaign`` (the root attributes), ``streams``, ``channels``,
+    ``findings`` (grouped per channel and kind; ``gaps`` lists every long
+    gap), ``passages``, ``vehicles``, ``provenance``.
+    """
+    a = tree.attrs
+    out = {"campaign": {k: (v.item() if hasattr(v, "item") else v) for k, v in a.items()}, "streams": {}}
+    for name, node in tree[layout.SIGNALS].children.items():
+        t = node.ds["time"]
+        out["streams"][name] = {"sample_rate_hz": float(node.attrs["sample_rate_hz"]), "n_samples": int(t.shape[0]),
+                                "t_start_s": float(t[0]), "t_end_s": float(t[-1]),
+                                "channels": sorted(str(v) for v in node.ds.data_vars),
+                                "files": str(node.attrs.get("files", ""))}
+    sf = data_schema.sensors_frame(tree)
+    out["channels"] = {ch: {k: _num(v) if k in ("x_m", "y_m", "depth_m", "missing_fraction") else str(v)
+                            for k, v in r.items()} for ch, r in sf.iterrows()}
+    gaps, grouped = [], []
+    if layout.QUALITY in tree.children:
+        q = tree[layout.QUALITY].ds
+        cols = [c for c in ("channel", "stream", "kind", "detail", "file") if c in q.variables]
+        rows = [{c: str(q[c].values[i]) for c in cols} | {"t_start_s": _num(q["t_start_s"].values[i]),
+                                                         "t_end_s": _num(q["t_end_s"].values[i])}
+                for i in range(q.sizes.get("finding", 0))]
+        gaps = [r for r in rows if r["kind"] in ("gap", "file_gap")]
+        grouped = [{"kind": g.kind, "channel": g.channel, "stream": g.stream, "count": g.count,
+                    "details": g.details, "files": g.files, "line": g.line()}
+                   for g in findings.group([r for r in rows if r["kind"] not in ("gap", "file_gap")])]
+    out["findings"] = {"gaps": gaps, "other": grouped}
+    pf = data_schema.passages_frame(tree)
+    out["passages"] = [{"passage": str(pid), "t_start_s": _num(r["t_start_s"]), "t_end_s": _num(r["t_end_s"]),
+                        "direction": int(r["direction"]), "speed_kmh_crew": _num(r["speed_kmh_crew"]),
+                        "speed_kmh": _num(float(r["speed_mps"]) * 3.6), "source": str(r["source"]),
+                        "consist": str(r["consist"])} for pid, r in pf.iterrows()]
+    out["vehicles"] = {name: {"n_axles": len(v["axle_positions_m"]), "axle_load_N": float(v["axle_load_N"]),
+                              "length_m": float(v["length_m"])} for name, v in data_schema.vehicles(tree).items()}
+    out["provenance"] = []
+    if layout.PROVENANCE in tree.children:
+        p = tree[layout.PROVENANCE].ds
+        out["provenance"] = [{"path": str(p["path"].values[i]), "format": str(p["format"].values[i]),
+                              "size_bytes": int(p["size_bytes"].values[i]), "sha256": str(p["sha256"].values[i])}
+                             for i in range(p.sizes["source_file"])]
+    return out
+
+
 def run(args):
     try:
         tree = data_schema.open_campaign(args.file)
@@ -115,7 +174,13 @@ def run(args):
                              + (f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""),
                              file=args.file)
         try:
-            print(summary(tree, args.max_gaps))
+            if args.json is not None:
+                from loadshare.commands._output import Outputs
+
+                with Outputs(json=args.json) as out:
+                    out.json(args.json, as_json(tree))
+            else:
+                print(summary(tree, args.max_gaps))
             sys.stdout.flush()
         except BrokenPipeError:  # `loadshare info f.nc | head` closed the pipe: not an error
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -9,7 +9,8 @@ from loadshare.ingest.campaign_writer import CHUNK_SAMPLES, GAP_S, ingest_campai
 def add_arguments(parser):
     parser.add_argument("campaign_dir", type=Path, help="field campaign folder (campaign.toml, sensors.csv, data/)")
     parser.add_argument("-o", "--output", type=Path, default=None,
-                        help="campaign netCDF file to write (default: CAMPAIGN_DIR.nc beside the folder)")
+                        help="campaign netCDF file to write; '-' writes it to standard output "
+                             "(default: CAMPAIGN_DIR.nc beside the folder)")
     parser.add_argument("--compress", type=int, default=0, choices=range(10), metavar="0-9",
                         help="zlib level of the signals (default 0: none, fastest)")
     parser.add_argument("--chunk-samples", type=int, default=CHUNK_SAMPLES,
@@ -25,24 +26,33 @@ def add_arguments(parser):
                              "sensors.csv (another dimension, or volts with no calibration), instead of "
                              "warning and reading the values as sensors.csv declares")
     grp = parser.add_mutually_exclusive_group()
-    grp.add_argument("--progress", action="store_true", default=None, help="always show progress on stderr")
+    grp.add_argument("--progress", action="store_true", default=None,
+                     help="always show progress on standard error, even when it is not a terminal "
+                          "(default: on a terminal, for long ingests)")
     grp.add_argument("--quiet", action="store_true", help="never show progress")
 
 
 def run(args):
+    from loadshare.commands._output import Outputs
+
     out = args.output
     if out is None:
         out = args.campaign_dir.resolve().with_suffix(".nc") if args.campaign_dir.name else Path("campaign.nc")
     progress = False if args.quiet else (True if args.progress else None)
-    ingest_campaign(args.campaign_dir, out, chunk_samples=max(1, args.chunk_samples), compress=args.compress,
-                    gap_s=args.gap_s, block_bytes=int(max(0.0625, args.block_mb) * (1 << 20)), progress=progress,
-                    strict=args.strict)
-    if not args.no_passages:
-        _find_passages(out)
+
+    def write(path):
+        ingest_campaign(args.campaign_dir, path, chunk_samples=max(1, args.chunk_samples), compress=args.compress,
+                        gap_s=args.gap_s, block_bytes=int(max(0.0625, args.block_mb) * (1 << 20)),
+                        progress=progress, strict=args.strict)
+        if not args.no_passages:
+            _find_passages(path, shown=out)
+
+    with Outputs(output=str(out)) as o:
+        o.file(out, write, suffix=".nc")
     return 0
 
 
-def _find_passages(out):
+def _find_passages(out, shown=None):
     """Passages, direction, speed and axle times from the data, stored in the campaign file.
 
     A campaign in which no train can be found is still a valid campaign:
@@ -50,13 +60,14 @@ def _find_passages(out):
     """
     import warnings
 
+    from loadshare.commands._output import note
     from loadshare.errors import DataQualityWarning, InputError
     from loadshare.passages.finder import annotate
 
     try:
         ps = annotate(out)
     except InputError as exc:
-        warnings.warn(f"{out}: passages not found ({exc.one_line()})", DataQualityWarning)
+        warnings.warn(f"{shown or out}: passages not found ({exc.one_line()})", DataQualityWarning)
         return
-    print(f"{out}: {len(ps)} passages: " + ", ".join(f"{p.passage} {p.speed_kmh:.1f} km/h {p.direction:+d}"
-                                                       for p in ps))
+    note(f"{shown or out}: {len(ps)} passages: " + ", ".join(f"{p.passage} {p.speed_kmh:.1f} km/h {p.direction:+d}"
+                                                               for p in ps))

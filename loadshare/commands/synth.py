@@ -71,8 +71,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--section", default="clean", help="track preset: clean or sandy (default clean)")
     parser.add_argument("--passages", type=int, default=10, help="number of train passages (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--format", dest="fmt", choices=("csv", "tdms"), default="csv", help="log format")
-    parser.add_argument("--delimiter", choices=(",", ";"), default=",", help="CSV delimiter")
+    parser.add_argument("--format", dest="fmt", choices=("csv", "tdms"), default="csv",
+                        help="file format of the logs the loggers write: csv or NI tdms (default csv)")
+    parser.add_argument("--delimiter", choices=(",", ";"), default=",", help="field delimiter of the CSV logs (default ,)")
     parser.add_argument("--traffic", choices=("fixed", "mixed"), default="fixed",
                         help="fixed: the --consist list (or DF4+C70E*WAGONS); mixed: random consists of 1-3 DF4, "
                              "3-10 C70E/X6 wagons, sometimes a DF4 at the rear (default fixed)")

@@ -1,4 +1,7 @@
-"""What the loop reports: remaining structure, corrected sharing ratios, the HTML section.
+"""What the loop reports: remaining structure and corrected sharing ratios.
+
+(Its figures and HTML are in :mod:`loadshare.report.loop_html`, with the
+other reports.)
 
 Unexplained structure.  After the last accepted effect the residual is
 compared with the noise floor ``sigma_n``.  Structure is reported where the
@@ -15,10 +18,6 @@ The displacement-based ratios of the same model are given beside them: a
 voided sleeper moves more than the load it carries.
 """
 from __future__ import annotations
-
-import base64
-import html
-import io
 
 import numpy as np
 
@@ -238,168 +237,3 @@ def corrected_sharing(model, base_fit, final_fit, effects, axle_load_N=225.6e3) 
                             "corrected_pct": list(200.0 * R1[idx] / R1[idx].sum()),
                             "displacement_pct": list(200.0 * w1[idx] / w1[idx].sum())}
     return {"single_axle": single, "dual_axle": dual}
-
-
-# --------------------------------------------------------------------------- figures
-
-def _png(fig) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-def _sharing_key(result):
-    """The sleeper whose single-axle ratios to show: the first accepted
-    sleeper effect's, else Sleeper 1."""
-    for st in result.steps:
-        lab = st.effect.where.get("sleeper")
-        if lab in result.data.sleeper_labels:
-            return lab
-    return "1" if "1" in result.data.sleeper_labels else result.data.sleeper_labels[0]
-
-
-def figures(result) -> dict:
-    """Base64 PNG figures of the loop (before/after diagnostics)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    d = result.data
-    out = {}
-    # per sleeper RMSE after each step
-    fig, ax = plt.subplots(figsize=(7, 3))
-    labs = d.sleeper_labels
-    series = [("baseline", result.diagnostics_before["per_sleeper_rmse_mm"])]
-    series += [(f"+ {s.effect.label()}", s.per_sleeper_rmse_mm) for s in result.steps]
-    wbar = 0.8 / len(series)
-    for i, (name, vals) in enumerate(series):
-        ax.bar(np.arange(len(labs)) + i * wbar, [vals[l] for l in labs], wbar, label=name)
-    ax.axhline(result.noise_floor_m * MM, color="k", ls="--", lw=1, label="noise floor")
-    ax.set_xticks(np.arange(len(labs)) + 0.4 - wbar / 2, labs)
-    ax.set_xlabel("sleeper")
-    ax.set_ylabel("residual RMSE [mm]")
-    ax.legend(fontsize=7)
-    out["rmse_per_sleeper"] = _png(fig)
-    # worst channel, one passage, before/after
-    pc = result.diagnostics_before["per_channel_rmse_mm"]
-    worst = max(pc, key=lambda k: pc[k])
-    ci = d.channel_names.index(worst)
-    fig, axs = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-    p = d.passages[0]
-    axs[0].plot(p.t, p.y[:, ci] * MM, lw=0.6, label="measured")
-    axs[0].plot(p.t, (result.predictions_after[0][:, ci] + np.nanmean(p.y[:, ci] - result.predictions_after[0][:, ci])) * MM,
-                lw=0.8, label="model after")
-    axs[0].set_ylabel(f"{worst} [mm]")
-    axs[0].legend(fontsize=7)
-    axs[1].plot(p.t, result.residuals_before[0][:, ci] * MM, lw=0.6, label="residual before")
-    axs[1].plot(p.t, result.residuals_after[0][:, ci] * MM, lw=0.6, label="residual after")
-    axs[1].set_xlabel("time [s]")
-    axs[1].set_ylabel("residual [mm]")
-    axs[1].legend(fontsize=7)
-    out["worst_channel"] = _png(fig)
-    # axle-locked residual
-    fig, ax = plt.subplots(figsize=(7, 3))
-    for name, dg in (("before", result.diagnostics_before), ("after", result.diagnostics_after)):
-        al = dg["axle_locked"]
-        ax.plot(al["distance_m"], al["mean_residual_mm"], label=name)
-    ax.set_xlabel("distance of the nearest axle past the sensor [m]")
-    ax.set_ylabel("mean residual [mm]")
-    ax.legend(fontsize=7)
-    out["axle_locked"] = _png(fig)
-    # spectra
-    fig, ax = plt.subplots(figsize=(7, 3))
-    for name, R in (("before", result.residuals_before), ("after", result.residuals_after)):
-        acc, n = None, 512
-        for r in R:
-            for c in range(r.shape[1]):
-                x = r[:, c]
-                x = x[np.isfinite(x)]
-                for a in range(0, x.size - n + 1, n):
-                    f = np.abs(np.fft.rfft((x[a:a + n] - x[a:a + n].mean()) * np.hanning(n))) ** 2
-                    acc = f if acc is None else acc + f
-        if acc is not None:
-            ax.semilogy(np.fft.rfftfreq(n, 1 / d.rate_hz), acc, label=name)
-    ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("residual power [a.u.]")
-    ax.legend(fontsize=7)
-    out["spectrum"] = _png(fig)
-    # sharing
-    sh = result.sharing["single_axle"]
-    key = _sharing_key(result)
-    b = sh["by_sleeper"][key]
-    fig, ax = plt.subplots(figsize=(6, 3))
-    xx = np.arange(5)
-    ax.bar(xx - 0.27, b["baseline_pct"], 0.27, label="baseline")
-    ax.bar(xx, b["corrected_pct"], 0.27, label="corrected (reactions)")
-    ax.bar(xx + 0.27, b["displacement_pct"], 0.27, label="from displacements")
-    ax.set_xticks(xx, b.get("sleepers", sh["labels"]))
-    ax.set_title(f"single axle above sleeper {key}", fontsize=9)
-    ax.set_ylabel("sharing ratio [%]")
-    ax.legend(fontsize=7)
-    out["sharing"] = _png(fig)
-    return out
-
-
-def html_section(result) -> str:
-    """A self-contained HTML fragment (figures embedded as base64 PNG)."""
-    j = result.to_json()
-    e = html.escape
-    rows = [f"<tr><td>baseline</td><td>{{}}</td><td>k = {j['baseline']['k_kN_per_mm']:.2f} kN/mm, "
-            f"pad {j['baseline']['k_pad_kN_per_mm']:.1f} kN/mm, c = {j['baseline']['c_kN_s_per_m']:.1f} kN s/m</td><td></td><td>{j['rmse_before_mm']:.4f}</td><td></td><td></td></tr>"]
-    for a in j["accepted"]:
-        pv = ", ".join(f"{k} = {v:.4g} [{a['interval_95'].get(k, [np.nan, np.nan])[0]:.4g}, "
-                       f"{a['interval_95'].get(k, [np.nan, np.nan])[1]:.4g}]" for k, v in a["params"].items())
-        rows.append(f"<tr><td>{e(a['effect'])}</td><td>{e(str(a['where']))}</td><td>{e(pv)}</td>"
-                    f"<td>{a['delta_bic']:.1f}</td><td>{a['rmse_after_mm']:.4f}</td>"
-                    f"<td>{a['heldout_rmse_before_mm']:.4f} &rarr; {a['heldout_rmse_after_mm']:.4f}</td>"
-                    f"<td>{100 * a['cv_gain']:.1f} %</td></tr>")
-    un = "".join(f"<li>{e(str(u['where']))}: {e(u['what'])}</li>" for u in j["unexplained"]) or "<li>none</li>"
-    figs = figures(result)
-    caps = {"rmse_per_sleeper": "Residual RMSE per sleeper, baseline and after each accepted effect",
-            "worst_channel": "Worst channel of the baseline, first passage: signal, model, residual before/after",
-            "axle_locked": "Mean residual against the position of the nearest axle (before/at/after it)",
-            "spectrum": "Residual power spectrum before and after",
-            "sharing": "Single-axle sharing ratios: baseline, corrected (support reactions), from displacements"}
-    fig_html = "".join(f'<figure><img alt="{e(k)}" src="data:image/png;base64,{v}"/><figcaption>{e(caps[k])}'
-                       f"</figcaption></figure>" for k, v in figs.items())
-    key = _sharing_key(result)
-    sh = j["sharing"]["single_axle"]["by_sleeper"][key]
-    share_rows = "".join(f"<tr><td>{e(l)}</td><td>{b:.2f}</td><td>{c:.2f}</td><td>{dd:.2f}</td></tr>" for l, b, c, dd in
-                         zip(sh.get("sleepers", j["sharing"]["single_axle"]["labels"]), sh["baseline_pct"], sh["corrected_pct"],
-                             sh["displacement_pct"]))
-    d0, d1 = result.diagnostics_before, result.diagnostics_after
-    diag_rows = ""
-    for key, name in (("rmse_mm", "RMSE [mm]"), ("lr_asymmetry", "L/R gain asymmetry"),
-                      ("ljung_box_fraction_rejected", "Ljung-Box: fraction of series not white (p < 0.01)"),
-                      ("correlation_length_samples", "residual correlation length [samples]"),
-                      ("loaded_rmse_mm", "RMSE near loaded axles [mm]"), ("light_rmse_mm", "RMSE near light axles [mm]")):
-        diag_rows += f"<tr><td>{e(name)}</td><td>{d0[key]:.4g}</td><td>{d1[key]:.4g}</td></tr>"
-    diag_rows += (f"<tr><td>spectral lines [Hz]</td><td>{e(str([round(f, 2) for f, _ in d0['spectral_lines_hz']]))}</td>"
-                  f"<td>{e(str([round(f, 2) for f, _ in d1['spectral_lines_hz']]))}</td></tr>")
-    return f"""<section class="loop">
-<h2>Residual loop</h2>
-<p><strong>Verdict.</strong> {e(result.verdict())}</p>
-<table><tr><th>step</th><th>where</th><th>parameters [95 % interval]</th><th>&Delta;BIC</th><th>RMSE after [mm]</th>
-<th>held-out RMSE [mm]</th><th>CV gain</th></tr>{''.join(rows)}</table>
-<p>Noise floor {j['noise_floor_mm']:.4f} mm (quiet parts of the logs); {j['n_passages']} passages at {j['rate_hz']:.0f} Hz.</p>
-<h3>Unexplained structure</h3><ul>{un}</ul>
-<h3>Diagnostics before and after</h3><table><tr><th></th><th>before</th><th>after</th></tr>{diag_rows}</table>
-<h3>Corrected sharing ratios (single axle above Sleeper {e(key)}) [%]</h3>
-<table><tr><th>sleeper</th><th>baseline</th><th>corrected</th><th>from displacements</th></tr>{share_rows}</table>
-{fig_html}
-</section>"""
-
-
-def write_html(result, path):
-    """A standalone HTML page holding :func:`html_section`, written atomically."""
-    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>loadshare loop</title>"
-            "<style>body{font-family:sans-serif;max-width:60em;margin:auto}table{border-collapse:collapse}"
-            "td,th{border:1px solid #ccc;padding:2px 6px}</style></head><body>"
-            + html_section(result) + "</body></html>")
-    from loadshare.atomic import write_text
-
-    return write_text(path, page)
