@@ -118,7 +118,7 @@ def influence_line(res, ax=None):
     if w:
         # one rail carries half of the axle
         z = winkler_deflection(line.nodes_m, Q=0.5e5, u=w["u_N_m2"], EI=w["EI_Nm2"])
-        ax.plot(line.nodes_m, 1e3 * z, "k--", lw=1, label=f"Winkler, u = {w['u_N_m2'] / 1e6:.0f} MN/m2")
+        ax.plot(line.nodes_m, 1e3 * z, "k--", lw=1, label=f"Winkler, u = {w['u_N_m2'] / 1e6:.0f} kN/mm per m")
     ax.set_xlabel("distance of the sleeper behind the axle [m]")
     ax.set_ylabel("displacement per 100 kN [mm]")
     ax.legend(fontsize=7)

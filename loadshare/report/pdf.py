@@ -23,7 +23,7 @@ from loadshare.report import tables as T  # noqa: E402
 
 A4_LANDSCAPE = (11.69, 8.27)
 #: rows of a table drawn on one page before the rest is summarised
-MAX_ROWS = 26
+MAX_ROWS = 32
 
 
 def _cells(rows, width=60):
@@ -142,9 +142,9 @@ def _title_page(tree, res):
                  ("processing", "; ".join(res.applied))]
         y = 0.69
         for k, v in facts:
-            fig.text(0.07, y, k, fontsize=10, color="0.35")
-            fig.text(0.22, y, str(v), fontsize=10, wrap=True)
-            y -= 0.04
+            fig.text(0.07, y, k, fontsize=10, color="0.35", va="top")
+            fig.text(0.22, y, str(v), fontsize=10, wrap=True, va="top")
+            y -= 0.04 if len(str(v)) < 110 else 0.065
         ax = fig.add_axes([0.07, 0.08, 0.86, y - 0.1])
         _draw_table(ax, T.PROVENANCE_HEADER, prov, f"Provenance: {len(prov)} source files", max_rows=10)
 
@@ -168,11 +168,16 @@ def write_pdf(path, tree, res):
         "past Sleeper 1 (as the paper's Figs. 7 and 9). Right: the passages of the campaign.",
         ["passage", "dir", "km/h", "crew", "consist", "axles", "source"], passage_rows(res), "Passages"))
     mh, mr, _ = T.model_table(js["models"])
+    model_rows = []
+    for r in mr:  # the model's name as a row of its own over its parameters: the table is narrow
+        if r[0]:
+            model_rows.append([r[0].upper(), "", "", ""])
+        model_rows.append(r[1:])
     doc.add(_figure_page(
         "Influence line and track models", lambda ax: F.influence_line(res, ax=ax),
         "Fig. 2. Influence line deconvolved from every axle of every passage, per 100 kN of axle load, with "
         "the fitted Winkler beam. Right: the fitted track models (stiffness in kN/mm, track modulus in kN/mm "
-        "per metre of rail).", mh[1:], [r[1:] for r in mr], "Track models", table_width=0.4))
+        "per metre of rail).", mh[1:], model_rows, "Track models", table_width=0.4))
     sh, srows = T.ratio_table(single)
     doc.add(_figure_page(
         "Load sharing: single axle", lambda ax: F.single_ratios(res, ax=ax),
