@@ -173,7 +173,7 @@ def _analyse(source: Path, out_dir: Path, st: BatchSettings) -> dict:
         if st.loop:
             from loadshare.loop import LoopSettings, run_loop
             from loadshare.loop.data import from_tree
-            from loadshare.loop.report import html_section
+            from loadshare.report.loop_html import html_section
 
             ls = LoopSettings(rate_hz=st.loop_rate_hz, bic_threshold=st.bic_threshold)
             lr = run_loop(from_tree(tree, rate_hz=ls.rate_hz, passages=passages), ls)
