@@ -7,7 +7,7 @@ Values are SI (m, s, N, m s-2).  This package never imports ``loadshare``.
 """
 from .access import passages_frame, sensors_frame, signal, streams, vehicles
 from .build import (
-    passages_dataset, provenance_dataset, quality_dataset, sensors_dataset, vehicles_dataset,
+    channel_coordinates, describe, passages_dataset, provenance_dataset, quality_dataset, sensors_dataset, vehicles_dataset,
 )
 from .errors import CampaignFileError, SchemaError
 from .layout import QUANTITY_UNITS
@@ -17,6 +17,6 @@ from .validate import Problem, validate, validate_passages
 __all__ = [
     "open_campaign", "save_campaign", "write_passages", "validate", "validate_passages", "Problem",
     "signal", "sensors_frame", "passages_frame", "vehicles", "streams",
-    "sensors_dataset", "vehicles_dataset", "passages_dataset", "provenance_dataset", "quality_dataset",
+    "channel_coordinates", "describe", "sensors_dataset", "vehicles_dataset", "passages_dataset", "provenance_dataset", "quality_dataset",
     "CampaignFileError", "SchemaError", "QUANTITY_UNITS",
 ]

@@ -15,7 +15,9 @@ def signal(tree: xr.DataTree, channel: str) -> xr.DataArray:
     if channel not in names:
         raise KeyError(f"no channel {channel!r} in /sensors (known: {', '.join(names)})")
     stream = str(sensors["stream"].values[names.index(channel)])
-    return tree[f"{SIGNALS}/{stream}"].ds[channel]
+    # a stream's scalar coordinates (every channel's place) would all ride along
+    # with any one channel; its place is in /sensors and in the attributes
+    return tree[f"{SIGNALS}/{stream}"].ds[channel].reset_coords(drop=True)
 
 
 def sensors_frame(tree: xr.DataTree) -> pd.DataFrame:

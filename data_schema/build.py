@@ -9,7 +9,10 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .layout import PASSAGE_SOURCES, QUANTITY_UNITS
+from .layout import (
+    CHANNEL_COORD_ATTRS, CHANNEL_COORDS, DIRECTION_FLAG_MEANINGS, DIRECTION_FLAG_VALUES, PASSAGE_SOURCES, PASSAGES,
+    PROVENANCE, QUALITY, QUANTITY_UNITS, SENSORS, TABLE_LONG_NAMES, VEHICLES, channel_coord_name,
+)
 
 
 def _text(values):
@@ -22,6 +25,31 @@ def _floats(values, n):
     if values is None:
         return np.full(n, np.nan)
     return np.asarray([np.nan if v is None else float(v) for v in values], dtype=float)
+
+
+def describe(ds: xr.Dataset, group: str) -> xr.Dataset:
+    """``ds`` with the layout's ``long_name`` on every variable of ``group`` that
+    lacks one, and CF flags on ``/passages/direction`` (so a dataset built
+    elsewhere, e.g. by passage detection, reads as the layout says)."""
+    words = TABLE_LONG_NAMES.get(group, {})
+    for name in ds.variables:
+        if name in words and "long_name" not in ds[name].attrs:
+            ds[name].attrs["long_name"] = words[name]
+    if group == PASSAGES and "direction" in ds.variables:
+        d = ds["direction"]
+        d.attrs["flag_values"] = np.asarray(DIRECTION_FLAG_VALUES, dtype=d.dtype)
+        d.attrs["flag_meanings"] = DIRECTION_FLAG_MEANINGS
+    return ds
+
+
+def channel_coordinates(channel, quantity, sleeper, side, x_m, y_m, depth_m=None) -> dict:
+    """``{variable name: (value, attrs)}``: the CF scalar coordinates saying
+    where ``channel`` sits (positions in m, ``depth_m`` below the sleeper
+    bottom, left out where NaN or None: the sensor is on the sleeper)."""
+    values = {"x_m": float(x_m), "y_m": float(y_m), "depth_m": None if depth_m is None else float(depth_m),
+              "sleeper": str(sleeper), "side": str(side), "quantity": str(quantity)}
+    return {channel_coord_name(channel, k): (values[k], dict(CHANNEL_COORD_ATTRS[k])) for k in CHANNEL_COORDS
+            if not (k == "depth_m" and (values[k] is None or values[k] != values[k]))}
 
 
 def sensors_dataset(channel, quantity, raw_unit, sleeper, x_m, y_m, side, depth_m=None,
@@ -50,7 +78,7 @@ def sensors_dataset(channel, quantity, raw_unit, sleeper, x_m, y_m, side, depth_
     ds["status"] = ("channel", _text(status if status is not None else ["ok"] * n))
     ds["missing_fraction"] = ("channel", _floats(missing_fraction if missing_fraction is not None else [0.0] * n, n),
                               {"units": "1"})
-    return ds
+    return describe(ds, SENSORS)
 
 
 def vehicles_dataset(vehicles):
@@ -76,7 +104,7 @@ def vehicles_dataset(vehicles):
                               {"units": "m", "long_name": "front coupler face to first axle"})
     ds["length_m"] = ("vehicle", np.asarray([float(vehicles[k]["length_m"]) for k in names], dtype=float),
                       {"units": "m", "long_name": "length over couplers"})
-    return ds
+    return describe(ds, VEHICLES)
 
 
 def passages_dataset(passage, t_start_s, t_end_s, consist, direction, *, source, speed_kmh_crew=None,
@@ -123,7 +151,7 @@ def passages_dataset(passage, t_start_s, t_end_s, consist, direction, *, source,
         ds = ds.assign_coords(sleeper_label=("sleeper_label", labels))
         ds["axle_time_s"] = (("passage", "axle", "sleeper_label"), at.reshape(n, -1, labels.size),
                              {"units": "s", "long_name": "time the axle is above the sleeper"})
-    return ds
+    return describe(ds, PASSAGES)
 
 
 def provenance_dataset(path, sha256, size_bytes, fmt):
@@ -133,7 +161,7 @@ def provenance_dataset(path, sha256, size_bytes, fmt):
     ds["sha256"] = ("source_file", _text(sha256))
     ds["size_bytes"] = ("source_file", np.asarray(size_bytes, dtype=np.int64), {"units": "byte"})
     ds["format"] = ("source_file", _text(fmt))
-    return ds
+    return describe(ds, PROVENANCE)
 
 
 def quality_dataset(findings):
@@ -148,4 +176,4 @@ def quality_dataset(findings):
         ds[key] = ("finding", _text(f.get(key, "") for f in findings))
     for key in ("t_start_s", "t_end_s"):
         ds[key] = ("finding", _floats([f.get(key) for f in findings], n), {"units": "s"})
-    return ds
+    return describe(ds, QUALITY)

@@ -6,14 +6,17 @@ failure leaves the previous file untouched.
 """
 from __future__ import annotations
 
+import contextlib
 import inspect
 import os
 import tempfile
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from .build import describe
 from .errors import CampaignFileError, SchemaError
 from .layout import PASSAGES
 
@@ -47,13 +50,22 @@ def open_campaign(path, chunks=None, *, indexes=True) -> xr.DataTree:
         raise CampaignFileError(f"{path}: cannot be opened as a campaign ({exc})") from None
 
 
-def _temporary_beside(path: Path) -> Path:
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; rename it over ``path`` on
+    success, delete it on error (this package's one way of writing a file)."""
+    path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".tmp-")
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)  # the mode a new file gets, not mkstemp's private one
-    return Path(tmp)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def save_campaign(tree: xr.DataTree, path, check: bool = True) -> Path:
@@ -69,13 +81,8 @@ def save_campaign(tree: xr.DataTree, path, check: bool = True) -> Path:
         problems = validate(tree)
         if problems:
             raise SchemaError(problems)
-    tmp = _temporary_beside(path)
-    try:
+    with atomic_path(path) as tmp:
         tree.to_netcdf(tmp, engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 
@@ -100,7 +107,9 @@ def _copy_group(src, dst, skip, slice_len=1 << 20):
         out = dst.createVariable(name, var.datatype, var.dimensions, fill_value=fill, **kw)
         out.set_auto_maskandscale(False)
         out.setncatts(attrs)
-        if var.ndim == 0:
+        if var.ndim == 0 and var.dtype == str:
+            out[0] = var.getValue()  # netCDF4 writes a scalar text variable by index only
+        elif var.ndim == 0:
             out.assignValue(var.getValue())
         elif var.ndim == 1 or var.dtype == str:
             for a in range(0, var.shape[0] or 0, slice_len):
@@ -132,24 +141,19 @@ def write_passages(path, passages: xr.Dataset) -> Path:
     path = Path(path)
     if not path.is_file():
         raise CampaignFileError(f"{path}: no such file")
-    with netCDF4.Dataset(path, "r") as src:
-        vehicles = None
-        if "vehicles" in src.groups and "vehicle" in src.groups["vehicles"].variables:
-            vehicles = set(str(v) for v in src.groups["vehicles"].variables["vehicle"][:])
-        problems = validate_passages(passages, vehicles)
-        if problems:
-            raise SchemaError(problems)
-        tmp = _temporary_beside(path)
-        try:
+    with atomic_path(path) as tmp:
+        with netCDF4.Dataset(path, "r") as src:
+            vehicles = None
+            if "vehicles" in src.groups and "vehicle" in src.groups["vehicles"].variables:
+                vehicles = set(str(v) for v in src.groups["vehicles"].variables["vehicle"][:])
+            problems = validate_passages(passages, vehicles)
+            if problems:
+                raise SchemaError(problems)
+            passages = describe(passages.copy(), PASSAGES)
             with netCDF4.Dataset(tmp, "w", format="NETCDF4") as dst:
                 _copy_group(src, dst, {f"/{PASSAGES}"})
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
-    try:
+                if "history" in src.ncattrs():  # CF 2.6.2: the audit trail of the file
+                    now = datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+                    dst.history = f"{src.history}\n{now} /{PASSAGES} replaced ({passages.sizes['passage']} passages)"
         passages.to_netcdf(tmp, mode="a", group=PASSAGES, engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path

@@ -16,9 +16,9 @@ import numpy as np
 import xarray as xr
 
 from .layout import (
-    PASSAGE_AXLE_VARS, PASSAGE_SOURCES, PASSAGE_VARS, PASSAGES, PROVENANCE, PROVENANCE_VARS,
+    CHANNEL_COORDS, PASSAGE_AXLE_VARS, PASSAGE_SOURCES, PASSAGE_VARS, PASSAGES, PROVENANCE, PROVENANCE_VARS,
     QUALITY, QUALITY_KINDS, QUALITY_VARS, QUANTITY_UNITS, REQUIRED_ROOT_ATTRS, SENSOR_VARS, SENSORS, SIDES,
-    SIGNALS, STATUSES, VEHICLE_VARS, VEHICLES,
+    SIGNALS, STATUSES, VEHICLE_VARS, VEHICLES, channel_coord_name,
 )
 
 _SLICE = 1 << 20
@@ -190,7 +190,15 @@ def _check_signals(tree, sensors, out, deep=True):
             for a in ("units", "long_name", "quantity", "sleeper"):
                 if a not in da.attrs:
                     out.append(Problem(f"{where}/{v}", f"attribute {a!r} missing"))
-            placed[str(v)] = (name, da.attrs.get("units"))
+            place = {}
+            for key in CHANNEL_COORDS:
+                cname = channel_coord_name(str(v), key)
+                if cname in ds.variables:
+                    if ds[cname].ndim:
+                        out.append(Problem(f"{where}/{cname}", "a channel's place must be a scalar"))
+                    else:
+                        place[key] = ds[cname].values.item()
+            placed[str(v)] = (name, da.attrs.get("units"), place)
     if sensors is None:
         return
     ch = [str(c) for c in _values(sensors["channel"])]
@@ -200,12 +208,18 @@ def _check_signals(tree, sensors, out, deep=True):
         if c not in placed:
             out.append(Problem(f"/{SENSORS}/stream[{c}]", f"no signal variable {c!r} in /{SIGNALS}"))
             continue
-        s, u = placed[c]
+        s, u, place = placed[c]
         if streams[i] != s:
             out.append(Problem(f"/{SENSORS}/stream[{c}]", f"says {streams[i]!r} but the signal is in {s!r}"))
         if u != units[i]:
             out.append(Problem(f"/{SIGNALS}/{s}/{c}", f"units {u!r} differ from /{SENSORS}/units {units[i]!r}"))
-    for c, (s, _) in placed.items():
+        for key, value in place.items():
+            want = _values(sensors[key])[i]
+            same = str(value) == str(want) if isinstance(value, str) else np.isclose(float(value), float(want))
+            if not same:
+                out.append(Problem(f"/{SIGNALS}/{s}/{channel_coord_name(c, key)}",
+                                   f"{value!r} differs from /{SENSORS}/{key} {want!r}"))
+    for c, (s, _, _) in placed.items():
         if c not in ch:
             out.append(Problem(f"/{SIGNALS}/{s}/{c}", "signal has no row in /sensors"))
 

@@ -35,10 +35,10 @@ only once the file validates; on any error it is deleted.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
-import tempfile
 import time as _time
 import warnings
 from dataclasses import dataclass, field
@@ -53,6 +53,7 @@ import data_schema
 from data_schema import layout
 
 from loadshare import __version__
+from loadshare.atomic import atomic_path
 from loadshare.ingest import findings as findings_mod, log_units, missing_runs
 from loadshare.ingest.consist import axle_layout
 from loadshare.errors import DataQualityWarning, InputError
@@ -341,7 +342,16 @@ def _create_stream(root, st: Stream, manifest: Manifest, chunk, compress):
         v = g.createVariable(c, "f4", ("time",), chunksizes=chunks, fill_value=np.float32(np.nan), **comp)
         _small_cache(v, chunks[0] * 4)
         v.units = layout.QUANTITY_UNITS[s.quantity]
-        v.long_name = layout.long_name(c, s.quantity, s.sleeper, s.side)
+        v.long_name = layout.long_name(c, s.quantity, s.sleeper, s.side, s.depth_m)
+        coords = data_schema.channel_coordinates(c, s.quantity, s.sleeper, s.side, s.x_m, s.y_m, s.depth_m)
+        for name, (value, attrs) in coords.items():
+            cv = g.createVariable(name, str if isinstance(value, str) else "f8", ())
+            cv.setncatts(attrs)
+            if isinstance(value, str):
+                cv[0] = value  # a scalar text variable is written by index
+            else:
+                cv.assignValue(value)
+        v.coordinates = " ".join(coords)
         v.quantity = s.quantity
         v.sleeper = s.sleeper
         v.x_m = s.x_m
@@ -498,6 +508,11 @@ def _root_attrs(manifest: Manifest, now: str):
         "loadshare_version": __version__,
         "ingest_time": now,
         "history": f"{now} loadshare {__version__} ingest {manifest.folder.name}",
+        # CF 2.6.2: who measured, how, and where the layout is written down (the manifest may say)
+        "institution": str(c.get("institution", "not given in campaign.toml")),
+        "source": f"track field measurement: {', '.join(sorted({p.suffix.lstrip('.').lower() for p in manifest.files}))} "
+                  f"logs of displacement, acceleration and rail-seat load transducers",
+        "references": str(c.get("references", layout.REFERENCES)),
     }
 
 
@@ -540,51 +555,37 @@ def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, 
     prog = Progress(sum(log.size_bytes for log in logs), enabled=progress)
     now = datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
 
-    fd, tmp_name = tempfile.mkstemp(dir=output.parent, prefix=output.name + ".tmp-")
-    os.close(fd)
-    tmp = Path(tmp_name)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # the file a user gets, not mkstemp's private mode
     root = None
     try:
-        root = netCDF4.Dataset(tmp, "w", format="NETCDF4")
-        root.set_fill_off()  # every sample is written: no pre-fill of the chunks
-        root.setncatts(_root_attrs(manifest, now))
-        stats = {}
-        for st in streams:
-            g = _create_stream(root, st, manifest, chunk_samples, compress)
-            stats.update(_write_stream(g, st, manifest, prog, max(2, int(math.ceil(gap_s / st.dt)))))
-        root.close()
-        root = None
-        prog.finish()
-        _append_tables(tmp, manifest, logs, streams, stats, findings)
-        tree = data_schema.open_campaign(tmp, indexes=False)  # reading the time indexes would cost a pass
-        try:
-            problems = data_schema.validate(tree)
-        finally:
-            tree.close()
-        if problems:
-            raise RuntimeError("ingest wrote an invalid campaign: " + "; ".join(map(str, problems[:5])))
-        os.replace(tmp, output)
+        with atomic_path(output) as tmp:
+            try:
+                root = netCDF4.Dataset(tmp, "w", format="NETCDF4")
+                root.set_fill_off()  # every sample is written: no pre-fill of the chunks
+                root.setncatts(_root_attrs(manifest, now))
+                stats = {}
+                for st in streams:
+                    g = _create_stream(root, st, manifest, chunk_samples, compress)
+                    stats.update(_write_stream(g, st, manifest, prog, max(2, int(math.ceil(gap_s / st.dt)))))
+                root.close()
+                root = None
+            finally:
+                if root is not None:
+                    with contextlib.suppress(Exception):  # the error that got us here is the one to report
+                        root.close()
+            prog.finish()
+            _append_tables(tmp, manifest, logs, streams, stats, findings)
+            tree = data_schema.open_campaign(tmp, indexes=False)  # reading the time indexes would cost a pass
+            try:
+                problems = data_schema.validate(tree)
+            finally:
+                tree.close()
+            if problems:
+                raise RuntimeError("ingest wrote an invalid campaign: " + "; ".join(map(str, problems[:5])))
     except OSError as exc:
-        _discard(root, tmp)
         if isinstance(exc, FileNotFoundError) and exc.filename and Path(exc.filename).resolve() in inputs:
             raise InputError("log file disappeared during the ingest", file=exc.filename) from None
         raise InputError(f"cannot write the campaign file ({exc.strerror or exc})", file=output) from None
-    except BaseException:
-        _discard(root, tmp)
-        raise
     return output
-
-
-def _discard(root, tmp: Path):
-    if root is not None:
-        try:
-            root.close()
-        except Exception:
-            pass
-    tmp.unlink(missing_ok=True)
 
 
 def _append_tables(tmp, manifest: Manifest, logs, streams, stats, findings):
