@@ -89,28 +89,33 @@ def ljung_box(r, lags=20):
 
 
 def spectral_lines(series, fs, n_lines=3, ratio=20.0):
-    """Frequencies of the strongest periodogram peaks standing ``ratio`` times
-    above the median level; ``series`` a list of 1-D arrays on one rate."""
+    """Frequencies [Hz] of the strongest spectral peaks standing ``ratio`` times
+    above the median level, with that ratio; ``series`` a list of 1-D arrays on
+    one rate ``fs`` [Hz].
+
+    The spectrum is Welch's (Hann windows of up to 1024 samples, half
+    overlapping), summed over the series with each weighted by its number of
+    segments, so a long series counts as much as the windows it holds.  The
+    two lowest bins (the mean and the window's own width) are left out, and
+    peaks closer than three bins give way to the stronger one.
+    """
+    from scipy.signal import find_peaks, welch
+
     segs = [s[np.isfinite(s)] for s in series]
     segs = [s - s.mean() for s in segs if s.size >= 64]
     if not segs:
         return []
     n = min(1024, min(s.size for s in segs))
-    acc = None
+    step = n - n // 2
+    acc = 0.0
     for s in segs:
-        for a in range(0, s.size - n + 1, n // 2):
-            f = np.abs(np.fft.rfft(s[a:a + n] * np.hanning(n))) ** 2
-            acc = f if acc is None else acc + f
-    freq = np.fft.rfftfreq(n, 1.0 / fs)
+        freq, p = welch(s, fs=fs, window="hann", nperseg=n, noverlap=n // 2, detrend="constant")
+        acc = acc + p * (1 + (s.size - n) // step)
     acc, freq = acc[2:], freq[2:]
     med = np.median(acc)
-    out = []
-    for i in np.argsort(acc)[::-1]:
-        if acc[i] < ratio * med or len(out) >= n_lines:
-            break
-        if all(abs(freq[i] - f) > 2 * (freq[1] - freq[0]) for f, _ in out):
-            out.append((float(freq[i]), float(acc[i] / med)))
-    return out
+    peaks, _ = find_peaks(acc, height=ratio * med, distance=3)
+    strongest = peaks[np.argsort(acc[peaks])[::-1][:n_lines]]
+    return [(float(freq[i]), float(acc[i] / med)) for i in strongest]
 
 
 def diagnose(data, model_Y, R, tau=1.0) -> dict:
