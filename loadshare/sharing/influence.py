@@ -33,18 +33,22 @@ from scipy import signal as sps
 
 
 def lowpass_zero_phase(y, fs, cutoff_hz, order=4):
-    """Zero-phase Butterworth low-pass (forward-backward), NaN-tolerant at the ends."""
+    """Zero-phase Butterworth low-pass (forward-backward), NaN-tolerant at the ends.
+
+    Second-order sections: the transfer-function form loses precision as the
+    cutoff falls toward a small fraction of ``fs`` [Hz]; the sections do not.
+    """
     if cutoff_hz is None or cutoff_hz >= 0.45 * fs:
         return y
-    b, a = sps.butter(order, cutoff_hz / (0.5 * fs))
+    sos = sps.butter(order, cutoff_hz, fs=fs, output="sos")
     good = np.isfinite(y)
     if good.all():
-        return sps.filtfilt(b, a, y)
+        return sps.sosfiltfilt(sos, y)
     out = np.full_like(y, np.nan)
-    if good.sum() > 3 * (max(len(a), len(b)) + 1) * 3:
+    if good.sum() > 9 * (order + 2):  # three times the filter's padding
         idx = np.arange(y.size)
         filled = np.interp(idx, idx[good], y[good])
-        out[good] = sps.filtfilt(b, a, filled)[good]
+        out[good] = sps.sosfiltfilt(sos, filled)[good]
     return out
 
 

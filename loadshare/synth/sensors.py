@@ -87,14 +87,13 @@ def default_channels(prefix: str, spacing: float, acc_depth_m: float, rng: np.ra
 
 
 def highpass_first_order(x: np.ndarray, fc: float, fs: float) -> np.ndarray:
-    """First-order (RC) high-pass, bilinear transform, zero initial state."""
-    from scipy.signal import lfilter
+    """First-order (RC) high-pass at ``fc`` [Hz], bilinear transform with the
+    cutoff prewarped, zero initial state: H(z) = (1 - z^-1) / ((1 + k) + (k - 1) z^-1),
+    k = tan(pi fc / fs)."""
+    from scipy.signal import butter, sosfilt
     if fc <= 0:
         return x
-    k = np.tan(np.pi * fc / fs)
-    b = np.array([1.0, -1.0]) / (1.0 + k)
-    a = np.array([1.0, (k - 1.0) / (k + 1.0)])
-    return lfilter(b, a, x)
+    return sosfilt(butter(1, fc, btype="highpass", fs=fs, output="sos"), x)
 
 
 def to_raw(phys: np.ndarray, gain: float, offset: float, bits: int, vrange: float) -> np.ndarray:
