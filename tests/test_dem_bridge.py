@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from loadshare.dem.bridge import (G0, BallastBedConfig, compare, passage_histories,
-                                  simulate_ballast_bed, wheel_times_from_load)
+from loadshare.dem.load_history import passage_histories, wheel_times_from_load
+from loadshare.dem.sphere_slice import BallastBedConfig, simulate_ballast_bed
+from loadshare.dem.validation import G0, compare
 from loadshare.errors import InputError
 
 WHEELS = (0.025, 0.055)

@@ -1,6 +1,6 @@
 """``loadshare dem run CAMPAIGN.nc --sleeper 4 --passage ID -o OUTDIR``
 
-Drives the DEM ballast-bed slice (:mod:`loadshare.dem.bridge`) by the
+Drives the DEM ballast-bed slice (:mod:`loadshare.dem.sphere_slice`) by the
 measured rail-seat load of one sleeper during one passage and compares the
 simulated sleeper displacement and ballast acceleration with the measured
 ones.  Writes ``OUTDIR/dem_result.nc`` (simulated histories),
@@ -49,8 +49,9 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import data_schema
 
-    from loadshare.dem.bridge import (BallastBedConfig, compare, format_comparison, passage_histories,
-                              simulate_ballast_bed)
+    from loadshare.dem.load_history import passage_histories
+    from loadshare.dem.sphere_slice import BallastBedConfig, simulate_ballast_bed
+    from loadshare.dem.validation import compare, format_comparison
 
     path = Path(args.campaign)
     if not path.is_file():
