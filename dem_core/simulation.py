@@ -283,7 +283,8 @@ class Simulation:
             "me": m + M, "inv_m": m, "inv_i": m.copy(),
             "body": np.repeat(np.arange(first_clump, first_clump + n), ns).astype(_INT),
             "x_ref": xs.copy(), "eacc": np.zeros((n * ns, 4))})
-        if template not in self.templates:
+        # identity: the dataclass's __eq__ compares arrays, ambiguous for a second template
+        if not any(t is template for t in self.templates):
             self.templates.append(template)
         self._grow_boundary_rows()
         self._primed = False

@@ -12,6 +12,9 @@ import importlib
 DEM_COMMANDS = {
     "run": ("loadshare.commands.dem_run",
             "one passage's rail-seat load on a DEM bed, compared with the measured response"),
+    "validate": ("loadshare.commands.dem_validate",
+                 "the clump ballast bed under the measured rail-seat load against the "
+                 "measurement, with the loop on the DEM"),
 }
 
 

@@ -184,3 +184,41 @@ def format_comparison(c: dict) -> str:
                      f"{c['acceleration_peak_diff_pct_min']:.1f}-{c['acceleration_peak_diff_pct_max']:.1f} %, "
                      f"mean {c['acceleration_peak_diff_pct_mean']:.2f} %")
     return "\n".join(lines)
+
+
+def overlay_figure(panels, path) -> None:
+    """Fig. 16-like overlay: per panel (title, measured, simulated, wheel
+    times), sleeper displacement (mm, downward) and ballast acceleration (g),
+    test against simulation; one column per panel (e.g. clean and sandy)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from loadshare.atomic import atomic_path
+
+    fig, ax = plt.subplots(2, len(panels), figsize=(6 * len(panels), 6), squeeze=False, sharex="col")
+    for col, (title, meas, sim, wheels) in enumerate(panels):
+        a0, a1 = ax[0, col], ax[1, col]
+        a0.plot(meas["time"], 1e3 * meas["sleeper_displacement_m"], color="k", label="test")
+        a0.plot(sim["time"], 1e3 * sim["sleeper_displacement_m"], color="C3", label="simulation")
+        a0.invert_yaxis()
+        a0.set_ylabel("sleeper displacement (mm)")
+        a0.set_title(title)
+        a0.legend()
+        am = meas["ballast_acceleration_m_s2"].values
+        lp = sim["ballast_acceleration_m_s2"].attrs.get("lowpass_hz", np.nan)
+        am = lowpass(meas["time"].values, np.nan_to_num(am - np.nanmedian(am)),
+                     None if not np.isfinite(lp) else float(lp))
+        a1.plot(meas["time"], am / G0, color="k", lw=0.7, label="test")
+        a1.plot(sim["time"], sim["ballast_acceleration_m_s2"] / G0, color="C3", lw=0.8,
+                label="simulation")
+        for w in wheels:
+            a1.axvline(w, color="0.8", lw=0.5)
+        a1.set_ylabel("ballast acceleration (g)")
+        a1.set_xlabel("time (s)")
+        a1.legend()
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

@@ -1,0 +1,145 @@
+"""The load step: a settled bed's sleeper driven by a rail-seat load history, with the subgrade.
+
+Sleeper (a rigid :class:`dem_core.BoxSleeper`, guided vertically)::
+
+    M dv/dt = -f max(P(t), 0) + R_s(t) - M g                 (N)
+
+``P`` the measured rail-seat load (N), ``f`` = :attr:`BedConfig.load_fraction`,
+``M`` the modelled share of the sleeper's mass, ``R_s`` the ballast's force
+on it.  A rail seat only pushes, hence ``max(P, 0)``.
+
+Subgrade: the DEM base is rigid; the subgrade under it is a Kelvin-Voigt
+layer in series (massless, per unit base area ``A_b``)::
+
+    k_s A_b u_b + c_s A_b du_b/dt = R_b(t) - R_b(0)          (N)
+
+``k_s`` modulus of subgrade reaction (N/m^3), ``c_s`` (N s/m^3), ``R_b`` the
+stones' force on the base, ``u_b`` its settlement (m, downward positive).
+The bed rides on the base, so the sleeper's displacement is
+``u = u_DEM + u_b`` and the grains' vertical acceleration is
+``a = a_DEM - d^2 u_b/dt^2`` (upward positive).  Neglected: the subgrade's
+mass and the bed's inertia on the moving base (the wheel passage loads at
+a few hertz to tens of hertz, far below the bed's own modes).
+
+Ballast acceleration at the accelerometer's depth ``h`` below the sleeper
+bottom: the mass-weighted vertical velocity of the stones whose centre
+lies within one stone size of that depth under the sleeper, differenced
+over each sampling interval (a boxcar mean that does not alias the
+contact rattle) and low-passed at ``lowpass_hz``.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+
+import numpy as np
+import xarray as xr
+
+from loadshare.dem.bed import G, BedConfig, check_bed
+from loadshare.dem.load_history import check_history
+from loadshare.dem.validation import lowpass
+
+
+def run_load(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, *,
+             depth_m: float = 0.12, sample_rate_hz: float = 2000.0,
+             lowpass_hz: float | None = 200.0, progress: bool = False) -> xr.Dataset:
+    """Drive the sleeper of a settled bed by ``load_N`` (N) at ``load_time_s`` (s).
+
+    Refuses (:func:`check_bed`) a bed that is not at the stated state.
+    Returns a Dataset on ``time`` (s since the first load sample) with the
+    DEM's own (rigid-base) histories: ``rail_seat_load_N``,
+    ``sleeper_displacement_dem_m`` (downward positive), ``base_force_N``
+    (change since the load start, downward on the base positive),
+    ``ballast_acceleration_dem_m_s2`` (upward positive, low-passed); attrs:
+    the bed state, ``dt_s``, ``wall_time_load_s``.
+    """
+    check_bed(state, cfg)
+    t_in, p_in = check_history(load_time_s, load_N)
+    t_load = t_in - t_in[0]
+    p_load = np.maximum(p_in, 0.0)
+    frac = cfg.load_fraction
+    t0 = float(sim.time)
+    sleeper.load["fn"] = lambda t: -frac * np.interp(np.asarray(t, float) - t0, t_load, p_load,
+                                                    left=0.0, right=float(p_load[-1]))
+    sim.local_damping = 0.0
+    dt = float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+    z0 = float(sleeper.position[2])
+    bottom = z0 - float(sleeper.half_extents[2])
+    cx = sim.clump_positions
+    x0, x1 = cfg.sleeper_x_range
+    size = 2.0 * float(np.median(np.linalg.norm(sim.positions - cx[np.maximum(sim.clump_ids, 0)],
+                                                axis=1)[sim.clump_ids >= 0])) + 1e-3
+    zc = bottom - depth_m
+    near = np.abs(cx[:, 2] - zc) <= max(0.5 * size, 0.02)
+    under = (cx[:, 0] >= x0) & (cx[:, 0] <= x1) & (cx[:, 1] <= 0.5 * cfg.sleeper_width_m + size)
+    sel = np.nonzero(near & under)[0]
+    if sel.size == 0:
+        sel = np.argsort(np.abs(cx[:, 2] - zc))[:3]
+    msel = sim.clump_masses[sel]
+    rec = {k: [] for k in ("t", "disp", "vz", "base")}
+
+    def sample(s):
+        rec["t"].append(float(s.time) - t0)
+        rec["disp"].append(z0 - float(sleeper.position[2]))
+        rec["vz"].append(float(np.sum(msel * s.clump_velocities[sel, 2]) / np.sum(msel)))
+        rec["base"].append(float(s.wall_forces()[0, 2]))
+
+    sample(sim)
+    every = max(1, int(round(1.0 / (sample_rate_hz * dt))))
+    sim.add_fix(sample, every=every)
+    wall = _time.perf_counter()
+    sim.run(steps=int(math.ceil(float(t_load[-1]) / dt)), dt=dt, progress=progress)
+    wall = _time.perf_counter() - wall
+    t = np.asarray(rec["t"])
+    vz = np.asarray(rec["vz"])
+    acc = np.zeros_like(vz)
+    if len(t) > 1:
+        acc[1:] = np.diff(vz) / np.diff(t)
+        acc[0] = acc[1]
+    base = -np.asarray(rec["base"])
+    ds = xr.Dataset(coords={"time": ("time", t, {"units": "s"})})
+    ds["rail_seat_load_N"] = ("time", np.interp(t, t_load, p_load), {"units": "N"})
+    ds["sleeper_displacement_dem_m"] = ("time", np.asarray(rec["disp"]), {
+        "units": "m", "long_name": "sleeper displacement on a rigid base, downward"})
+    ds["base_force_N"] = ("time", base - base[0], {
+        "units": "N", "long_name": "change of the stones' force on the base, downward"})
+    ds["ballast_acceleration_dem_m_s2"] = ("time", lowpass(t, acc, lowpass_hz), {
+        "units": "m s-2", "long_name": "ballast acceleration at the depth, rigid base, upward",
+        "lowpass_hz": np.nan if lowpass_hz is None else float(lowpass_hz)})
+    ds.attrs.update({k: v for k, v in state.items() if isinstance(v, (int, float, bool))})
+    ds.attrs.update({"dt_s": dt, "wall_time_load_s": wall, "load_fraction": frac,
+                     "accelerometer_depth_m": depth_m, "n_accelerometer_stones": int(sel.size),
+                     "base_area_m2": cfg.plan_area_at(0.0)})
+    return ds
+
+
+def with_subgrade(ds: xr.Dataset, k_s: float, c_s: float = 0.0) -> xr.Dataset:
+    """Add the subgrade's settlement to a load run (see the module doc).
+
+    ``k_s`` (N/m^3; ``inf``: rigid), ``c_s`` (N s/m^3).  Adds
+    ``subgrade_displacement_m``, ``sleeper_displacement_m`` and
+    ``ballast_acceleration_m_s2`` (what the field measures).
+    """
+    t = ds["time"].values
+    area = float(ds.attrs["base_area_m2"])
+    r = ds["base_force_N"].values
+    if not math.isfinite(k_s):
+        u = np.zeros_like(r)
+    elif c_s > 0:
+        from scipy.signal import lsim
+
+        # uniform resampling: lsim wants it, and the load run samples uniformly
+        _, u, _ = lsim(([1.0], [c_s * area, k_s * area]), r, t)
+    else:
+        u = r / (k_s * area)
+    out = ds.copy()
+    out["subgrade_displacement_m"] = ("time", u, {"units": "m", "long_name": "subgrade settlement"})
+    out["sleeper_displacement_m"] = ("time", ds["sleeper_displacement_dem_m"].values + u,
+                                     {"units": "m", "long_name": "sleeper displacement, downward"})
+    a_b = np.gradient(np.gradient(u, t), t) if len(t) > 2 else np.zeros_like(u)
+    lp = ds["ballast_acceleration_dem_m_s2"].attrs.get("lowpass_hz", np.nan)
+    a_b = lowpass(t, a_b, None if not np.isfinite(lp) else float(lp))
+    out["ballast_acceleration_m_s2"] = ("time", ds["ballast_acceleration_dem_m_s2"].values - a_b, {
+        "units": "m s-2", "long_name": "ballast acceleration at the depth, upward", "lowpass_hz": lp})
+    out.attrs.update({"subgrade_k_N_m3": float(k_s), "subgrade_c_Ns_m3": float(c_s)})
+    return out

@@ -1,0 +1,115 @@
+"""The clump ballast bed: grading, state guard, cache, load run and the validation loop."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from loadshare.dem.bed import BedConfig, bed_state, check_bed, settled_bed
+from loadshare.dem.dem_loop import errors, fit_subgrade_stiffness, run_dem_loop
+from loadshare.dem.grading import grading_curve, mass_passing, sample_sizes
+from loadshare.dem.loading import run_load, with_subgrade
+from loadshare.errors import InputError
+
+TINY = BedConfig(part_width_m=0.10, depth_m=0.08, spacing_m=0.20, sleeper_width_m=0.10, balls=4,
+                 shapes=2, grading_scale=0.7, settle_max_s=0.4, settle_ratio=1e-4,
+                 porosity_range=(0.25, 0.75))
+
+
+def test_sizes_follow_the_grading():
+    d, p = grading_curve("EN13450-31.5/50")
+    s = sample_sizes("EN13450-31.5/50", 20000, np.random.default_rng(3))
+    # the drawn stones' own sieve curve, by mass, within 3 points of the standard's mid-band
+    np.testing.assert_allclose(mass_passing(s, d)[1:], p[1:], atol=3.0)
+    assert np.all((s >= d[0]) & (s <= d[-1]))
+    assert np.allclose(sample_sizes("AREMA-24", 10, np.random.default_rng(0), scale=2.0) / 2,
+                       sample_sizes("AREMA-24", 10, np.random.default_rng(0)))
+    with pytest.raises(InputError, match="unknown grading"):
+        grading_curve("sand")
+
+
+def test_region_and_load_share():
+    half = BedConfig(region="half-section")
+    # half cross-section: trapezoid 1.75 m on top, 1.75 + 0.35 * 1.75 at the base, half a spacing long
+    assert half.volume_m3 == pytest.approx(0.35 * (1.75 + 0.5 * 0.35 * 1.75) * 0.3, rel=1e-3)
+    # the half sleeper (one rail seat) bears on L/2 x b; the model holds half its width
+    assert half.load_fraction == pytest.approx(0.5)
+    part = BedConfig(part_width_m=0.3)
+    assert part.load_fraction == pytest.approx(0.3 * 0.135 / (1.25 * 0.27))
+    with pytest.raises(InputError, match="balls"):
+        BedConfig(balls=0).validate()
+
+
+def test_guard_refuses_unsettled_or_loose_beds():
+    cfg = BedConfig()
+    good = {"unbalanced_ratio": 5e-5, "porosity": 0.40}
+    check_bed(good, cfg)
+    with pytest.raises(InputError, match="unbalanced-force ratio 2.00e-03 > 1e-04"):
+        check_bed(dict(good, unbalanced_ratio=2e-3), cfg)
+    with pytest.raises(InputError, match="porosity 0.580 is outside"):
+        check_bed(dict(good, porosity=0.58), cfg)
+    with pytest.raises(InputError, match="not settled"):
+        run_load(None, None, dict(good, unbalanced_ratio=math.inf), cfg, [0, 1], [0, 1])
+
+
+def test_subgrade_in_series():
+    t = np.linspace(0, 0.1, 201)
+    r = 1e3 * np.sin(np.pi * t / 0.1) ** 2
+    ds = xr.Dataset({"sleeper_displacement_dem_m": ("time", 1e-5 * r / 1e3),
+                     "base_force_N": ("time", r),
+                     "ballast_acceleration_dem_m_s2": ("time", 0 * t, {"lowpass_hz": np.nan})},
+                    coords={"time": t}, attrs={"base_area_m2": 0.02})
+    out = with_subgrade(ds, 1e8)
+    # u_b = R_b / (k_s A_b): 1 kN on 0.02 m^2 of 1e8 N/m^3 is 0.5 mm
+    assert out["subgrade_displacement_m"].max() == pytest.approx(5e-4)
+    assert out["sleeper_displacement_m"].max() == pytest.approx(5e-4 + 1e-5)
+    # the fit of k_s recovers it from the first wheel's peak
+    meas = xr.Dataset({"sleeper_displacement_m": ("time", out["sleeper_displacement_m"].values)},
+                      coords={"time": t})
+    assert fit_subgrade_stiffness(ds, meas, [0.05]) == pytest.approx(1e8, rel=1e-6)
+    # a dashpot delays and lowers the peak
+    damped = with_subgrade(ds, 1e8, 1e7)
+    assert damped["subgrade_displacement_m"].max() < out["subgrade_displacement_m"].max()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    import numba
+
+    numba.set_num_threads(1)
+    cache = tmp_path_factory.mktemp("beds")
+    sim, sleeper, state = settled_bed(TINY, cache)
+    return cache, sim, sleeper, state
+
+
+def test_tiny_bed_state_and_cache(tiny):
+    cache, sim, sleeper, state = tiny
+    assert state["clumps"] > 10 and state["particles"] == 4 * state["clumps"]
+    assert 0.25 < state["porosity"] < 0.75 and state["coordination"] > 1
+    assert state["unbalanced_ratio"] <= 1e-4
+    sim2, sl2, st2 = settled_bed(TINY, cache)
+    assert st2["cached"] and sim2.n_spheres == sim.n_spheres
+    np.testing.assert_array_equal(sim2.positions, sim.positions)
+    assert bed_state(sim2, TINY)["porosity"] == pytest.approx(state["porosity"])
+
+
+def test_tiny_validation_agrees(tiny):
+    """Simulation against a 'measurement' made by the same bed on a known
+    subgrade: the loop must find the subgrade and then agree within 10 %."""
+    cache, _, _, _ = tiny
+    t = np.linspace(0.0, 0.06, 121)
+    load = 20e3 * np.exp(-((t - 0.03) / 0.01) ** 2)
+    sim, sl, st = settled_bed(TINY, cache)
+    run = run_load(sim, sl, st, TINY, t, load, depth_m=0.03)
+    truth = with_subgrade(run, 3e8)
+    meas = truth[["sleeper_displacement_m", "ballast_acceleration_m_s2"]]
+    res = run_dem_loop(run, meas, [0.03], candidates=("subgrade_compliance",))
+    before, after = res["before"], res["final"]
+    assert before["displacement_peak_error_pct"] < -30           # a rigid base is too stiff
+    assert [s["effect"] for s in res["steps"]] == ["subgrade_compliance"]
+    assert abs(after["displacement_peak_error_pct"]) < 10
+    assert after["acceleration_peak_error_pct"]["mean"] < 10
+    assert res["k_s"] == pytest.approx(3e8, rel=0.05)
