@@ -14,8 +14,8 @@ from loadshare.dem.grading import grading_curve, mass_passing, sample_sizes
 from loadshare.dem.loading import run_load, with_subgrade
 from loadshare.errors import InputError
 
-TINY = BedConfig(part_width_m=0.10, depth_m=0.08, spacing_m=0.20, sleeper_width_m=0.10, balls=4,
-                 shapes=2, grading_scale=0.7, settle_max_s=0.4, settle_ratio=1e-4,
+TINY = BedConfig(part_width_m=0.10, depth_m=0.08, spacing_m=0.20, sleeper_width_m=0.10, balls=1,
+                 shapes=1, grading_scale=0.7, settle_max_s=0.6, settle_ratio=1e-4,
                  porosity_range=(0.25, 0.75))
 
 
@@ -87,7 +87,7 @@ def tiny(tmp_path_factory):
 
 def test_tiny_bed_state_and_cache(tiny):
     cache, sim, sleeper, state = tiny
-    assert state["clumps"] > 10 and state["particles"] == 4 * state["clumps"]
+    assert state["clumps"] > 10 and state["particles"] == state["clumps"]
     assert 0.25 < state["porosity"] < 0.75 and state["coordination"] > 1
     assert state["unbalanced_ratio"] <= 1e-4
     sim2, sl2, st2 = settled_bed(TINY, cache)

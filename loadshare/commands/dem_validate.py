@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from loadshare.dem.dem_loop import CANDIDATES
 from loadshare.errors import InputError
 
 #: sphere-steps per second of dem_core on two busy cores, for the time estimate
@@ -53,6 +54,9 @@ def add_arguments(p) -> None:
     p.add_argument("--cache", default=None, help="settled-bed cache folder (default: next to "
                                                  "the campaign, dem-cache/)")
     p.add_argument("--no-loop", action="store_true", help="compare only, no loop on the DEM")
+    p.add_argument("--candidates", default=",".join(CANDIDATES),
+                   help="loop candidates in order (default: all; bed_compaction and sand_content "
+                        "rebuild the bed)")
     p.add_argument("--json", default=None, help="write the result as JSON")
     p.add_argument("-o", "--out", default=None, help="folder for the overlay figure")
     p.add_argument("--threads", type=int, default=None, help="numba threads")
@@ -190,9 +194,7 @@ def run(args) -> int:
             return load_on(c)[0], params
 
         loop = run_dem_loop(run0, meas, wheels, rerun=rerun,
-                            candidates=() if args.no_loop else
-                            ("subgrade_compliance", "subgrade_damping", "bed_compaction",
-                             "sand_content"),
+                            candidates=() if args.no_loop else _candidates(args.candidates),
                             say=lambda s: _say(args, s))
         results.append({"passage": pid, "loop": loop, "measured": meas, "state": state,
                         "wheels": wheels})
@@ -221,6 +223,15 @@ def run(args) -> int:
         write_text(Path(args.json), json.dumps(out, indent=2, default=_json_default))
         print(f"wrote {args.json}")
     return 0
+
+
+def _candidates(text):
+    names = [c.strip() for c in text.split(",") if c.strip()]
+    bad = [c for c in names if c not in CANDIDATES]
+    if bad:
+        raise InputError(f"unknown candidate {bad[0]!r} (known: {', '.join(CANDIDATES)})",
+                         key="--candidates")
+    return tuple(names)
 
 
 def _json_default(v):

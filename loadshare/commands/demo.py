@@ -29,6 +29,8 @@ def add_arguments(p):
     p.add_argument("--seed", type=int, default=2021, help="generator seed (default 2021)")
     p.add_argument("--n-boot", type=int, default=1000, help="bootstrap resamples (default 1000)")
     p.add_argument("--no-loop", action="store_true", help="skip the residual loop")
+    p.add_argument("--no-dem", action="store_true", help="skip the DEM validation of the clean and "
+                                                         "sandy beds")
 
 
 def _say(msg):
@@ -55,6 +57,26 @@ def _campaign(out: Path, name, section, n, seed, fmt, effects=()):
     annotate(nc)
     truth = json.loads(Path(f"{raw}.truth.json").read_text())
     return nc, truth
+
+
+#: the demo's small DEM bed (see README, DEM validation): 8-ball stones at twice the
+#: EN 13450 sizes under a 0.3 m rail-seat part
+DEM_DEMO_ARGS = ["--part-width", "0.3", "--grading-scale", "2", "--balls", "8", "--settle-max", "1.5",
+                 "--sand-cg", "30", "--candidates", "subgrade_compliance,subgrade_damping"]
+
+
+def _dem_validate(out: Path, camps) -> None:
+    import argparse
+
+    from loadshare.commands import dem_validate
+
+    for name in ("clean", "sandy"):
+        p = argparse.ArgumentParser()
+        dem_validate.add_arguments(p)
+        a = p.parse_args([str(camps[name][0]), "--bed", name, "--json", str(out / f"{name}_dem.json"),
+                          "-o", str(out), "--cache", str(out / "dem-cache"), *DEM_DEMO_ARGS])
+        _say(f"[{name}] DEM validation")
+        dem_validate.run(a)
 
 
 def _fmt_row(vals):
@@ -101,6 +123,8 @@ def run(args):
     diff = compare(results["clean"], results["sandy"])
     write_json(out / "compare_clean_sandy.json", diff)
 
+    if not args.no_dem:
+        _dem_validate(out, camps)
     lines = [f"loadshare demo: wrote {out}/ in {time.time() - t_start:.0f} s"]
     for name in ("clean", "sandy"):
         res, truth = results[name], camps[name][1]
