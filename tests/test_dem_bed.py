@@ -113,3 +113,13 @@ def test_tiny_validation_agrees(tiny):
     assert abs(after["displacement_peak_error_pct"]) < 10
     assert after["acceleration_peak_error_pct"]["mean"] < 10
     assert res["k_s"] == pytest.approx(3e8, rel=0.05)
+
+
+def test_validate_command_bad_input(tmp_path, capsys):
+    from loadshare.commands.cli import main
+
+    assert main(["dem", "validate", str(tmp_path / "missing.nc")]) == 2
+    assert "no such campaign file" in capsys.readouterr().err
+    (tmp_path / "c.nc").write_bytes(b"")
+    assert main(["dem", "validate", str(tmp_path / "c.nc"), "--candidates", "magic"]) == 2
+    assert "unknown candidate 'magic'" in capsys.readouterr().err

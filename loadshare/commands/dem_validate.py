@@ -117,14 +117,12 @@ def loaded_passages(tree, sleeper, limit) -> list[str]:
 
 
 def estimate_seconds(cfg, duration_s) -> tuple[int, float]:
-    """Particles and a rough wall time (s): settling plus the load run."""
+    """Particles and a rough wall time (s): settling (at most ``settle_max_s``)
+    plus the load run, at :data:`RATE_SPHERE_STEPS_S`."""
     from loadshare.dem.bed import estimate
 
     e = estimate(cfg)
-    size = float(np.exp(np.log(0.04))) * cfg.grading_scale
-    # rotational time step of a flattened stone, ~1e-4 x its sieve size in s per m
-    dt = 1.2e-4 * size
-    steps = (cfg.settle_max_s * 0.6 + duration_s) / dt
+    steps = (cfg.settle_max_s + duration_s) / e["dt_s"]
     return e["spheres"], e["spheres"] * steps / RATE_SPHERE_STEPS_S
 
 
@@ -142,6 +140,7 @@ def run(args) -> int:
     path = Path(args.campaign)
     if not path.is_file():
         raise InputError("no such campaign file", file=path)
+    cands = () if args.no_loop else _candidates(args.candidates)
     if not args.duration > 0:
         raise InputError(f"must be positive, got {args.duration}", key="--duration")
     if args.threads:
@@ -194,7 +193,7 @@ def run(args) -> int:
             return load_on(c)[0], params
 
         loop = run_dem_loop(run0, meas, wheels, rerun=rerun,
-                            candidates=() if args.no_loop else _candidates(args.candidates),
+                            candidates=cands,
                             say=lambda s: _say(args, s))
         results.append({"passage": pid, "loop": loop, "measured": meas, "state": state,
                         "wheels": wheels})

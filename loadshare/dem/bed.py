@@ -231,18 +231,23 @@ def stone_count(cfg: BedConfig, shapes) -> tuple[int, float]:
 
 
 def estimate(cfg: BedConfig) -> dict:
-    """Particle counts and a rough cost of the bed, before building it."""
-    shapes = stone_shapes(cfg) if cfg.balls <= 40 else None
-    if shapes is None:
-        from dem_core import ballast_stone_template
-        shapes = [ballast_stone_template(n_spheres=cfg.balls, resolution=40)]
-        shapes = [_scaled(shapes[0], 0.75 / 0.04)]
+    """Particle counts and the time step of the bed, before building it:
+    ``dt = 0.3 min(sqrt(m/k_n), sqrt(I_min/(k_s R_b^2)))`` for the smallest
+    stone (dem_core's critical step, mass ``m``, least principal moment
+    ``I_min``, bounding radius ``R_b``)."""
+    shapes = stone_shapes(cfg)
     n, v_mean = stone_count(cfg, shapes)
-    sand = 0
-    if cfg.sand_content > 0:
-        sand = _sand_count(cfg, cfg.volume_m3 * cfg.fill_porosity)
+    sand = _sand_count(cfg, cfg.volume_m3 * cfg.fill_porosity) if cfg.sand_content > 0 else 0
+    d_min = grading_curve(cfg.grading)[0][0] * cfg.grading_scale
+    dt = math.inf
+    for t in shapes:
+        u = _scaled(t, d_min)
+        m = cfg.density_kg_m3 * u.volume
+        i_min = cfg.density_kg_m3 * float(np.min(u.principal_inertia))
+        dt = min(dt, 0.3 * math.sqrt(m / cfg.kn_N_m),
+                 0.3 * math.sqrt(i_min / (cfg.ks_N_m * u.bounding_radius ** 2)))
     return {"stones": n, "spheres": n * cfg.balls + sand, "sand": sand,
-            "volume_m3": cfg.volume_m3, "mean_stone_m3": v_mean}
+            "volume_m3": cfg.volume_m3, "mean_stone_m3": v_mean, "dt_s": dt}
 
 
 # ----------------------------------------------------------------- building
@@ -576,6 +581,8 @@ def settled_bed(cfg: BedConfig, cache_dir=None, *, progress: bool = False):
         restore_checkpoint(sim, path)
         _set_ballast_friction(sim, mats, cfg, cfg.mu)
         state = dict(meta["extra"]["state"])
+        # the measures may have changed since the bed was saved; its ratio has not
+        state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
         state["cached"] = True
         _say(progress, f"bed: reusing {path.name} ({state['particles']} particles)")
         return sim, sleeper, state
