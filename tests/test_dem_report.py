@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from loadshare.dem.bridge import BallastBedConfig, simulate_ballast_bed
+from loadshare.dem.sphere_slice import BallastBedConfig, simulate_ballast_bed
 
 WHEELS = (0.025, 0.055)
 

@@ -14,6 +14,9 @@ DEM_COMMANDS = {
     "run": ("loadshare.commands.dem_run",
             "one passage's rail-seat load on a DEM bed, compared with the measured response"),
     "report": ("loadshare.commands.dem_report", "Section 4.3 analyses of DEM runs, clean beside sandy"),
+    "validate": ("loadshare.commands.dem_validate",
+                 "the clump ballast bed under the measured rail-seat load against the "
+                 "measurement, with the loop on the DEM"),
 }
 
 

@@ -1,4 +1,4 @@
-"""DEM ballast bed under a sleeper, driven by a measured rail-seat load.
+"""A sphere slice of the ballast bed under a sleeper, driven by a measured rail-seat load.
 
 The paper's Section 4.2.2 validates a PFC3D ballast bed by applying the
 field's sleeper (rail-seat) pressure history and comparing the computed
@@ -84,9 +84,9 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from loadshare.dem.load_history import check_history
+from loadshare.dem.validation import lowpass
 from loadshare.errors import InputError
-
-G0 = 9.80665  # m/s^2, one g (standard gravity) for reporting peaks
 
 
 @dataclass
@@ -182,19 +182,6 @@ class BallastBedConfig:
         return float(4 * h[0] * h[1] / self.half_sleeper_bearing_area_m2)
 
 
-def _check_history(t, f):
-    t = np.asarray(t, dtype=float).reshape(-1)
-    f = np.asarray(f, dtype=float).reshape(-1)
-    if t.size != f.size:
-        raise InputError(f"load history has {t.size} times but {f.size} loads", key="load_N")
-    if t.size < 2:
-        raise InputError("load history needs at least two samples", key="load_time_s")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f))):
-        raise InputError("load history has NaN or infinite values", key="load_N")
-    if np.any(np.diff(t) <= 0):
-        raise InputError("load history times must increase strictly", key="load_time_s")
-    return t, f
-
 
 def _fill(cfg: BallastBedConfig, rng):
     """Lattice fill sized to give ``bed_depth_m`` after settling."""
@@ -222,18 +209,6 @@ def _fill(cfg: BallastBedConfig, rng):
     radii = rmean * (1 + cfg.grain_size_spread * rng.uniform(-1, 1, n))
     return pos, radii, (nz + 1) * s
 
-
-def _lowpass(t, y, fc):
-    if fc is None or len(y) < 16:
-        return np.asarray(y, dtype=float)
-    from scipy.signal import butter, sosfiltfilt
-
-    dt = float(np.median(np.diff(t)))
-    nyq = 0.5 / dt
-    if fc >= nyq:
-        return np.asarray(y, dtype=float)
-    sos = butter(4, fc / nyq, output="sos")
-    return sosfiltfilt(sos, np.asarray(y, dtype=float))
 
 
 def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = None, *,
@@ -274,7 +249,7 @@ def simulate_ballast_bed(load_time_s, load_N, config: BallastBedConfig | None = 
 
     cfg = config or BallastBedConfig()
     cfg.validate()
-    t_in, f_in = _check_history(load_time_s, load_N)
+    t_in, f_in = check_history(load_time_s, load_N)
     keep = t_in <= t_in[0] + cfg.max_duration_s
     t_load = t_in[keep] - t_in[0]
     p_load = f_in[keep]
@@ -439,7 +414,7 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h, snapshots=None)
         a_mid = np.diff(vz) / np.diff(t)
         acc_raw[1:] = a_mid
         acc_raw[0] = a_mid[0]
-    acc = _lowpass(t, acc_raw, cfg.accel_lowpass_hz)
+    acc = lowpass(t, acc_raw, cfg.accel_lowpass_hz)
     p_out = np.interp(t, t_load, p_load)
     comp_end = sim.energy.components()
     scale = max(abs(comp_end["boundary_work"]), abs(comp_end["gravitational"]))
@@ -467,7 +442,7 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h, snapshots=None)
             if k != "residual" else "energy balance residual W - (dEk + dEg + dEs + Ed + Ef)"})
     ds.attrs.update({
         "title": "DEM ballast bed under a sleeper slice, driven by a rail-seat load",
-        "source": "loadshare.dem.bridge with dem_core",
+        "source": "loadshare.dem.sphere_slice with dem_core",
         "config_json": json.dumps(dataclasses.asdict(cfg)),
         "n_particles": int(sim.n_spheres),
         "n_accelerometer_particles": int(sel.size),
@@ -487,274 +462,3 @@ def _simulate(cfg, t_load, p_load, duration, pos, radii, fill_h, snapshots=None)
     if writer is not None:
         ds.attrs["vtk_series"] = str(Path(cfg.vtk_dir) / "ballast_bed_particles.pvd")
     return ds
-
-
-# --------------------------------------------------------------- comparison
-
-def _get(obj, name):
-    if isinstance(obj, xr.Dataset):
-        return obj[name].values if name in obj else None
-    return None if obj.get(name) is None else np.asarray(obj[name], dtype=float)
-
-
-def _times(obj):
-    if isinstance(obj, xr.Dataset):
-        return np.asarray(obj["time"].values, dtype=float)
-    return np.asarray(obj["time"], dtype=float)
-
-
-def wheel_times_from_load(t, load, min_separation_s=0.02, rel_height=0.3):
-    """Times (s) of the peaks of a rail-seat load history, one per wheel:
-    local maxima above ``rel_height`` of the largest, at least
-    ``min_separation_s`` apart."""
-    from scipy.signal import find_peaks
-
-    t = np.asarray(t, dtype=float)
-    load = np.asarray(load, dtype=float)
-    if len(t) < 3 or not np.any(load > 0):
-        return np.array([])
-    dt = float(np.median(np.diff(t)))
-    pk, _ = find_peaks(load, height=rel_height * load.max(),
-                       distance=max(1, int(min_separation_s / dt)),
-                       prominence=0.2 * load.max())
-    return t[pk]
-
-
-def _per_wheel_peaks(t, a, wheel_times):
-    if len(wheel_times) == 0 or len(t) == 0:
-        return np.array([])
-    wt = np.sort(np.asarray(wheel_times, dtype=float))
-    mids = 0.5 * (wt[1:] + wt[:-1])
-    spacing = float(np.median(np.diff(wt))) if len(wt) > 1 else (t[-1] - t[0])
-    edges = np.concatenate([[wt[0] - 0.5 * spacing], mids, [wt[-1] + 0.5 * spacing]])
-    out = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        m = (t >= lo) & (t < hi)
-        out.append(float(np.max(np.abs(a[m]))) / G0 if np.any(m) else np.nan)
-    return np.array(out)
-
-
-def compare(measured, simulated, *, wheel_times_s=None, lowpass_hz="auto") -> dict:
-    """Errors of a simulated ballast-bed response against a measured one.
-
-    Parameters
-    ----------
-    measured, simulated : xarray.Dataset or dict
-        With ``time`` (s, same origin) and any of ``sleeper_displacement_m``
-        (positive downward) and ``ballast_acceleration_m_s2``.  The
-        comparison uses the time span common to both; the simulated
-        histories are interpolated to the measured times.
-    wheel_times_s : array, optional
-        Times of the wheels over the sleeper (s); default: the peaks of the
-        simulated ``rail_seat_load_N`` (or of the measured one).
-    lowpass_hz : float, None or "auto"
-        Low-pass applied to the measured acceleration before its peaks are
-        taken; "auto" uses the simulated acceleration's ``lowpass_hz``
-        attribute so both pass the same band.
-
-    Returns
-    -------
-    dict (displacements in mm, accelerations in g, differences in %):
-    ``peak_displacement_measured_mm``, ``peak_displacement_simulated_mm``,
-    ``peak_displacement_error_mm``, ``peak_displacement_error_pct``,
-    ``displacement_rmse_mm``, ``acceleration_peaks_measured_g`` and
-    ``..._simulated_g`` (one per wheel), ``acceleration_peak_diff_pct``
-    (per wheel, (sim - test) / test), its ``_min``, ``_max`` and ``_mean``
-    of the absolute values (the paper: 2.7 %, 8.0 %, 4.65 %), the ranges
-    ``acceleration_measured_range_g`` / ``acceleration_simulated_range_g``,
-    ``n_wheels`` and the compared window ``t_start_s``, ``t_end_s``.
-    """
-    tm = _times(measured)
-    ts = _times(simulated)
-    if tm.size < 2 or ts.size < 2:
-        raise InputError("need at least two samples in both histories", key="time")
-    t0 = max(tm[0], ts[0])
-    t1 = min(tm[-1], ts[-1])
-    if not t1 > t0:
-        raise InputError(f"measured ({tm[0]:.3f}-{tm[-1]:.3f} s) and simulated "
-                         f"({ts[0]:.3f}-{ts[-1]:.3f} s) histories do not overlap", key="time")
-    win = (tm >= t0) & (tm <= t1)
-    out: dict = {"t_start_s": float(t0), "t_end_s": float(t1)}
-
-    dm, dsim = _get(measured, "sleeper_displacement_m"), _get(simulated, "sleeper_displacement_m")
-    if dm is not None and dsim is not None:
-        dmw = np.asarray(dm, dtype=float)[win]
-        dsw = np.interp(tm[win], ts, np.asarray(dsim, dtype=float))
-        ok = np.isfinite(dmw)
-        if np.any(ok):
-            pm, ps = float(np.max(dmw[ok])), float(np.max(dsw[ok]))
-            out.update({
-                "peak_displacement_measured_mm": 1e3 * pm,
-                "peak_displacement_simulated_mm": 1e3 * ps,
-                "peak_displacement_error_mm": 1e3 * (ps - pm),
-                "peak_displacement_error_pct": 100.0 * (ps - pm) / pm if pm != 0 else math.nan,
-                "displacement_rmse_mm": 1e3 * float(np.sqrt(np.mean((dsw[ok] - dmw[ok]) ** 2))),
-            })
-
-    am, asim = _get(measured, "ballast_acceleration_m_s2"), _get(simulated, "ballast_acceleration_m_s2")
-    if am is not None and asim is not None:
-        if lowpass_hz == "auto":
-            lowpass_hz = None
-            if isinstance(simulated, xr.Dataset):
-                lp = simulated["ballast_acceleration_m_s2"].attrs.get("lowpass_hz")
-                lowpass_hz = None if lp is None or not np.isfinite(lp) else float(lp)
-        amw_full = np.asarray(am, dtype=float)
-        finite = np.isfinite(amw_full)
-        amw_full = np.where(finite, amw_full, 0.0)
-        amw_full = _lowpass(tm, amw_full - np.median(amw_full[finite]) if np.any(finite)
-                            else amw_full, lowpass_hz)
-        wt = wheel_times_s
-        if wt is None:
-            for src in (simulated, measured):
-                load = _get(src, "rail_seat_load_N")
-                if load is not None:
-                    wt = wheel_times_from_load(_times(src), load)
-                    break
-        if wt is None:
-            raise InputError("no wheel times and no rail_seat_load_N to find them", key="wheel_times_s")
-        wt = np.asarray(wt, dtype=float)
-        wt = wt[(wt >= t0) & (wt <= t1)]
-        sm = (ts >= t0) & (ts <= t1)
-        pk_m = _per_wheel_peaks(tm[win], amw_full[win], wt)
-        pk_s = _per_wheel_peaks(ts[sm], np.asarray(asim, dtype=float)[sm], wt)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            diff = 100.0 * (pk_s - pk_m) / pk_m
-        good = np.isfinite(diff)
-        out.update({
-            "n_wheels": int(len(wt)),
-            "wheel_times_s": [float(v) for v in wt],
-            "acceleration_peaks_measured_g": [float(v) for v in pk_m],
-            "acceleration_peaks_simulated_g": [float(v) for v in pk_s],
-            "acceleration_peak_diff_pct": [float(v) for v in diff],
-        })
-        if np.any(good):
-            ad = np.abs(diff[good])
-            out.update({
-                "acceleration_peak_diff_pct_min": float(ad.min()),
-                "acceleration_peak_diff_pct_max": float(ad.max()),
-                "acceleration_peak_diff_pct_mean": float(ad.mean()),
-                "acceleration_measured_range_g": [float(np.nanmin(pk_m)), float(np.nanmax(pk_m))],
-                "acceleration_simulated_range_g": [float(np.nanmin(pk_s)), float(np.nanmax(pk_s))],
-            })
-    return out
-
-
-def format_comparison(c: dict) -> str:
-    """The comparison as the paper words it (a few lines of text)."""
-    lines = []
-    if "peak_displacement_measured_mm" in c:
-        lines.append(f"sleeper displacement: peak test {c['peak_displacement_measured_mm']:.3f} mm, "
-                     f"simulation {c['peak_displacement_simulated_mm']:.3f} mm "
-                     f"({c['peak_displacement_error_pct']:+.1f} %), RMSE "
-                     f"{c['displacement_rmse_mm']:.3f} mm")
-    if "acceleration_measured_range_g" in c:
-        m, s = c["acceleration_measured_range_g"], c["acceleration_simulated_range_g"]
-        lines.append(f"ballast acceleration over {c['n_wheels']} wheels: test {m[0]:.2f}-{m[1]:.2f} g, "
-                     f"simulation {s[0]:.2f}-{s[1]:.2f} g; difference "
-                     f"{c['acceleration_peak_diff_pct_min']:.1f}-{c['acceleration_peak_diff_pct_max']:.1f} %, "
-                     f"mean {c['acceleration_peak_diff_pct_mean']:.2f} %")
-    return "\n".join(lines)
-
-
-# ------------------------------------------------------------ campaign side
-
-def _pick_channel(sensors, quantity, sleeper, side=None, want_depth=False):
-    sel = sensors[(sensors["quantity"].astype(str) == quantity)
-                  & (sensors["sleeper"].astype(str) == str(sleeper))]
-    if "status" in sel:
-        ok = sel[sel["status"].astype(str) == "ok"]
-        if len(ok):
-            sel = ok
-    if side is not None and "side" in sel:
-        s2 = sel[sel["side"].astype(str) == side]
-        if len(s2):
-            sel = s2
-    if want_depth and "depth_m" in sel:
-        d2 = sel[np.isfinite(sel["depth_m"].astype(float))]
-        if len(d2):
-            sel = d2
-    return None if len(sel) == 0 else str(sel.index[0])
-
-
-def passage_histories(tree, sleeper, passage, *, side=None) -> dict:
-    """The rail-seat load and the measured responses of one sleeper during
-    one passage, from a canonical campaign (``data_schema`` tree).
-
-    Returns ``{"load_time_s", "load_N", "measured" (xarray.Dataset with
-    time, sleeper_displacement_m, ballast_acceleration_m_s2,
-    rail_seat_load_N where present), "wheel_times_s", "accelerometer_depth_m"
-    (NaN if unknown), "channels"}``; all times are seconds since the passage
-    window's start ``t_start_s``.
-    """
-    import data_schema
-
-    sensors = data_schema.sensors_frame(tree)
-    passages = data_schema.passages_frame(tree)
-    passage = str(passage)
-    if passage not in passages.index:
-        known = ", ".join(map(str, passages.index[:10])) or "none"
-        raise InputError(f"no passage {passage!r} in the campaign (known: {known})", key="passage")
-    t_start = float(passages.loc[passage, "t_start_s"])
-    t_end = float(passages.loc[passage, "t_end_s"])
-    ch_load = _pick_channel(sensors, "rail_seat_load", sleeper, side)
-    if ch_load is None:
-        raise InputError(f"no rail_seat_load channel on sleeper {sleeper!r}", key="sleeper")
-    if side is None and "side" in sensors:
-        side = str(sensors.loc[ch_load, "side"])     # the responses on the loaded rail seat
-    ch_disp = _pick_channel(sensors, "displacement", sleeper, side)
-    ch_acc = _pick_channel(sensors, "acceleration", sleeper, side, want_depth=True)
-
-    def window(ch):
-        da = data_schema.signal(tree, ch)
-        t = np.asarray(da["time"].values, dtype=float)
-        m = (t >= t_start) & (t <= t_end)
-        if not np.any(m):
-            raise InputError(f"no samples in passage {passage} ({t_start:.2f}-{t_end:.2f} s)",
-                             channel=ch)
-        return t[m] - t_start, np.asarray(da.values[m], dtype=float)
-
-    tl, pl = window(ch_load)
-    good = np.isfinite(pl)
-    if good.sum() < 2:
-        raise InputError("rail-seat load is missing during the passage", channel=ch_load)
-    tl, pl = tl[good], pl[good]
-    series = {"rail_seat_load_N": (tl, pl)}
-    if ch_disp is not None:
-        td, vd = window(ch_disp)
-        # baseline: the displacement before the first wheel arrives
-        ok = np.isfinite(vd)
-        base = np.nanmedian(vd[ok][: max(1, ok.sum() // 20)]) if ok.any() else 0.0
-        series["sleeper_displacement_m"] = (td, vd - base)
-    depth = math.nan
-    if ch_acc is not None:
-        series["ballast_acceleration_m_s2"] = window(ch_acc)
-        if "depth_m" in sensors:
-            depth = float(sensors.loc[ch_acc, "depth_m"])
-    # one time base: the finest of the channels (acceleration is usually
-    # logged fastest); the others are interpolated onto it
-    base_t = min((v[0] for v in series.values()), key=lambda a: float(np.median(np.diff(a)))
-                 if len(a) > 1 else np.inf)
-    meas = xr.Dataset(coords={"time": ("time", base_t, {"units": "s"})})
-    units = {"rail_seat_load_N": "N", "sleeper_displacement_m": "m",
-             "ballast_acceleration_m_s2": "m s-2"}
-    for name, (tt, vv) in series.items():
-        ok = np.isfinite(vv)
-        vals = np.interp(base_t, tt[ok], vv[ok], left=np.nan, right=np.nan) if ok.sum() > 1 \
-            else np.full(base_t.shape, np.nan)
-        meas[name] = ("time", vals, {"units": units[name]})
-    wheel_times = None
-    if "passages" in getattr(tree, "children", {}):
-        ds = tree["passages"].ds
-        if "axle_time_s" in ds:
-            da = ds["axle_time_s"].sel(passage=passage)
-            lab_dim = [d for d in da.dims if d != "axle"]
-            if lab_dim:
-                labels = [str(v) for v in da[lab_dim[0]].values]
-                if str(sleeper) in labels:
-                    wt = np.asarray(da.isel({lab_dim[0]: labels.index(str(sleeper))}).values, float)
-                    wheel_times = np.sort(wt[np.isfinite(wt)]) - t_start
-    if wheel_times is None or len(wheel_times) == 0:
-        wheel_times = wheel_times_from_load(tl, pl)
-    return {"load_time_s": tl, "load_N": pl, "measured": meas, "wheel_times_s": wheel_times,
-            "accelerometer_depth_m": depth,
-            "channels": {"rail_seat_load": ch_load, "displacement": ch_disp, "acceleration": ch_acc}}
