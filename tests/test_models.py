@@ -9,7 +9,7 @@ from scipy.integrate import quad
 
 from loadshare.errors import InputError
 from loadshare.models import (CHN60N_EI, DiscreteBeam, DiscreteRail, GapSupport, GaussianSharing, LinearSupport,
-                              PaperGaussian, TrainPassage, WinklerBeam, gaussian_sharing, paper_gaussian,
+                              PaperGaussian, TrainPassage, WinklerBeam, WinklerSharing, gaussian_sharing, paper_gaussian,
                               series_stiffness, winkler_beta, winkler_deflection, winkler_reactions)
 
 _spec = importlib.util.spec_from_file_location(
@@ -136,11 +136,11 @@ def test_winkler_equilibrium_and_symmetry():
 
 
 def test_winkler_ratio_fit_recovers_beta():
-    truth = WinklerBeam(u=6.0e7, axle_x_m=(0.0, -1.8), total=200.0)
+    truth = WinklerSharing(u=6.0e7, axle_x_m=(0.0, -1.8), total=200.0)
     x8 = np.array([2, 1, 0, -1, -2, -3, -4, -5]) * A
     y = truth.predict(x8)
     assert y.sum() == pytest.approx(200.0)
-    m = WinklerBeam(u=2e8, axle_x_m=(0.0, -1.8), total=200.0).fit(x8, y)
+    m = WinklerSharing(u=2e8, axle_x_m=(0.0, -1.8), total=200.0).fit(x8, y)
     assert m.u_ == pytest.approx(6.0e7, rel=1e-6)
     assert m.beta_ == pytest.approx(float(winkler_beta(6.0e7, CHN60N_EI)))
     assert m.k_support_ == pytest.approx(6.0e7 * A)

@@ -27,6 +27,16 @@ and the sleeper displacement histories are ``F @ C`` with the compliance
 ``C = K⁻¹`` — the cost of a prediction is one sparse product.  The
 stiffness derivatives are analytic too:
 ``∂w_j/∂k_i = −C_ji w_i`` (from ``∂K⁻¹ = −K⁻¹ ∂K K⁻¹``).
+
+The same rail condensed onto its support deflections (the residual loop's
+track, :meth:`DiscreteRail.condense`): the rail is meshed with
+``elements_per_bay`` Hermite elements per bay and half a bay of free
+overhang at each end, every degree of freedom but the support deflections
+``w`` is condensed statically, and a unit load at ``x`` enters through its
+condensed transfer row ``T(x)`` (tabulated on a grid, it sums to 1)::
+
+    S w + K w = T(x)ᵀ P,   S = K_rr − K_rc K_cc⁻¹ K_cr,   T = f_r − f_c K_cc⁻¹ K_cr
+    w = F Tᵀ P,   F = (S + diag(k))⁻¹ [m/N],   G_k(x) = [T(x) F]_k
 """
 from __future__ import annotations
 
@@ -59,6 +69,23 @@ def hermite_load(xi, L) -> np.ndarray:
     return np.stack([1 - 3 * x2 + 2 * x3, L * (xi - 2 * x2 + x3), 3 * x2 - 2 * x3, L * (x3 - x2)], axis=-1)
 
 
+def _element_stiffness(EI: float, L: float) -> np.ndarray:
+    """Euler–Bernoulli Hermite element (w1, θ1, w2, θ2) of length ``L`` [m]."""
+    c = EI / L ** 3
+    return c * np.array([[12, 6 * L, -12, 6 * L],
+                         [6 * L, 4 * L * L, -6 * L, 2 * L * L],
+                         [-12, -6 * L, 12, -6 * L],
+                         [6 * L, 2 * L * L, -6 * L, 4 * L * L]])
+
+
+def _beam_stiffness(EI: float, nodes: np.ndarray) -> np.ndarray:
+    """Free beam through ``nodes`` (2n × 2n), N/m, N, N m."""
+    K = np.zeros((2 * nodes.size, 2 * nodes.size))
+    for e, L in enumerate(np.diff(nodes)):
+        K[2 * e:2 * e + 4, 2 * e:2 * e + 4] += _element_stiffness(EI, L)
+    return K
+
+
 class DiscreteRail:
     """The mechanical system: a free rail on springs at ``x_nodes``.
 
@@ -67,7 +94,9 @@ class DiscreteRail:
     x_nodes : (n,) support positions, m, strictly increasing, n >= 2.
     EI : rail bending stiffness, N m².
     support : a support law (:mod:`loadshare.models.support`) for the n
-        nodes, or an array of n linear stiffnesses (N/m).
+        nodes, or an array of n linear stiffnesses (N/m).  It may be left
+        out for the condensed use (:meth:`condense`), whose methods take
+        the stiffnesses per call.
     """
 
     def __init__(self, x_nodes, EI=CHN60N_EI, support=None):
@@ -76,13 +105,18 @@ class DiscreteRail:
             raise RatioInputError("support positions must be finite, strictly increasing, at least two")
         self.x_nodes = x
         self.EI = float(check_positive("EI", EI))
-        if support is None:
-            raise RatioInputError("DiscreteRail needs the support stiffnesses")
-        if not hasattr(support, "force"):
-            support = LinearSupport(support)
-        check_support(support, x.size)
-        self.support = support
+        if support is not None:
+            if not hasattr(support, "force"):
+                support = LinearSupport(support)
+            check_support(support, x.size)
+        self._support = support
         self._C = None
+
+    @property
+    def support(self):
+        if self._support is None:
+            raise RatioInputError("this DiscreteRail was built without support stiffnesses")
+        return self._support
 
     @property
     def n_nodes(self) -> int:
@@ -94,15 +128,7 @@ class DiscreteRail:
 
     def rail_stiffness_matrix(self) -> np.ndarray:
         """Bending stiffness of the free rail alone (2n × 2n), N/m, N, N m."""
-        K = np.zeros((self.n_dof, self.n_dof))
-        for e, L in enumerate(np.diff(self.x_nodes)):
-            c = self.EI / L ** 3
-            ke = c * np.array([[12, 6 * L, -12, 6 * L],
-                               [6 * L, 4 * L * L, -6 * L, 2 * L * L],
-                               [-12, -6 * L, 12, -6 * L],
-                               [6 * L, 2 * L * L, -6 * L, 4 * L * L]])
-            K[2 * e:2 * e + 4, 2 * e:2 * e + 4] += ke
-        return K
+        return _beam_stiffness(self.EI, self.x_nodes)
 
     def stiffness_matrix(self, tangent=None) -> np.ndarray:
         """Rail plus supports; ``tangent`` (n,) overrides the linear stiffnesses."""
@@ -200,6 +226,102 @@ class DiscreteRail:
         nodes = np.arange(self.n_nodes) if nodes is None else np.asarray(nodes)
         shp = xa.shape[:-1] + (nodes.size,)
         return w[:, nodes].reshape(shp), R[:, nodes].reshape(shp)
+
+    # ------------------------------------------------ condensed onto the supports
+    def condense(self, elements_per_bay: int = 4, grid_per_bay: int = 24) -> "DiscreteRail":
+        """Condense the rail onto its support deflections (module docstring).
+
+        Sets ``S`` (n × n, N/m), the transfer table ``T_grid`` (n_grid × n)
+        on the load positions ``x_grid`` (spacing ``dx_grid``, m) and
+        ``bay_m``; returns ``self``.  Needs at least three supports."""
+        xs = self.x_nodes
+        if xs.size < 3:
+            raise RatioInputError("sleeper positions must be an increasing list of at least 3")
+        bay = float(np.median(np.diff(xs)))
+        m = int(elements_per_bay)
+        # nodes: sleepers, m-1 interior nodes per bay, half a bay of overhang each end
+        nodes = [xs[0] - bay / 2]
+        for a, b in zip(xs[:-1], xs[1:]):
+            nodes.extend(np.linspace(a, b, m + 1)[:-1])
+        nodes.extend([xs[-1], xs[-1] + bay / 2])
+        nodes = np.asarray(nodes)
+        n = nodes.size
+        K = _beam_stiffness(self.EI, nodes)
+        r = 2 * np.searchsorted(nodes, xs)
+        c = np.setdiff1d(np.arange(2 * n), r)
+        Kcc_inv_Kcr = np.linalg.solve(K[np.ix_(c, c)], K[np.ix_(c, r)])
+        S = K[np.ix_(r, r)] - K[np.ix_(r, c)] @ Kcc_inv_Kcr
+        self.S = 0.5 * (S + S.T)
+        xg = np.linspace(nodes[0], nodes[-1], int(round((nodes[-1] - nodes[0]) / bay * grid_per_bay)) + 1)
+        e = np.clip(np.searchsorted(nodes, xg, side="right") - 1, 0, n - 2)
+        Le = nodes[e + 1] - nodes[e]
+        N = _tabulated_hermite((xg - nodes[e]) / Le) * np.stack([np.ones_like(Le), Le, np.ones_like(Le), Le], -1)
+        f = np.zeros((xg.size, 2 * n))
+        rows = np.arange(xg.size)
+        for a in range(4):
+            f[rows, 2 * e + a] += N[:, a]
+        self.T_grid = f[:, r] - f[:, c] @ Kcc_inv_Kcr  # condensed nodal load f_r - K_rc K_cc^-1 f_c
+        self.x_grid = xg
+        self.dx_grid = float(xg[1] - xg[0])
+        self.bay_m = bay
+        return self
+
+    @property
+    def x_sleeper_m(self) -> np.ndarray:
+        return self.x_nodes
+
+    @property
+    def n_sleepers(self) -> int:
+        return self.n_nodes
+
+    def flexibility(self, k) -> np.ndarray:
+        """``F = (S + diag(k))^{-1}`` [m/N] of the condensed rail for support stiffnesses ``k`` [N/m]."""
+        k = np.broadcast_to(np.asarray(k, float), (self.n_nodes,))
+        return np.linalg.inv(self.S + np.diag(k))
+
+    def influence(self, k, cols=None) -> np.ndarray:
+        """Support deflection per unit load at every grid position [m/N], (n_grid, n_cols);
+        ``cols`` selects supports (default all)."""
+        F = self.flexibility(k)
+        if cols is not None:
+            F = F[:, cols]
+        return self.T_grid @ F
+
+    def load_matrix(self, x_axle_m, load_N) -> sp.csr_matrix:
+        """Sparse ``A`` (n_samples × n_grid): ``A @ influence(k)`` superposes the axles.
+
+        ``x_axle_m`` (n_samples, n_axles) axle positions at each sample [m],
+        ``load_N`` (n_axles,) axle loads [N]; axles off the condensed rail
+        contribute nothing.  Linear interpolation between grid points."""
+        x = np.asarray(x_axle_m, float)
+        q = np.broadcast_to(np.asarray(load_N, float), x.shape)
+        u = (x - self.x_grid[0]) / self.dx_grid
+        ok = np.isfinite(u) & (u >= 0) & (u < self.x_grid.size - 1)
+        rows = np.nonzero(ok)[0]
+        i = np.floor(u[ok]).astype(int)
+        fr = u[ok] - i
+        qq = q[ok]
+        data = np.concatenate([qq * (1 - fr), qq * fr])
+        rr = np.concatenate([rows, rows])
+        cc = np.concatenate([i, i + 1])
+        return sp.csr_matrix((data, (rr, cc)), shape=(x.shape[0], self.x_grid.size))
+
+    def static_response(self, k, x_load_m, load_N):
+        """Support deflections [m] and reactions [N] of the condensed rail under loads
+        ``load_N`` at ``x_load_m`` (linear supports ``k`` [N/m])."""
+        k = np.broadcast_to(np.asarray(k, float), (self.n_nodes,))
+        A = self.load_matrix(np.atleast_1d(np.asarray(x_load_m, float))[None, :], np.atleast_1d(load_N))
+        w = np.asarray(A @ self.influence(k))[0]
+        return w, k * w
+
+
+def _tabulated_hermite(xi: np.ndarray) -> np.ndarray:
+    """Hermite shape functions on a unit element (the rotation ones per unit length).
+
+    Written with powers, not :func:`hermite_load`'s products: the condensed
+    table was built so, and powers and products differ in the last bit."""
+    return np.stack([1 - 3 * xi**2 + 2 * xi**3, xi - 2 * xi**2 + xi**3,
+                     3 * xi**2 - 2 * xi**3, -xi**2 + xi**3], axis=-1)
 
 
 def passage_load_matrix(rail: DiscreteRail, passage: TrainPassage, stride: int = 1) -> sp.csr_matrix:
@@ -308,6 +430,8 @@ class DiscreteBeam(TrackEstimator):
     spring) is solved by Newton's method and fitted with finite-difference
     Jacobians.
     """
+
+    fits_on = "passages"  #: what ``fit`` takes: sharing ratios at positions, or passages
 
     def __init__(self, EI: float = CHN60N_EI, spacing: float = 0.6, k_support=5.0e7,
                  k_pad=None, k_ballast=None, stiffness: str = "per_sleeper", background="mean",

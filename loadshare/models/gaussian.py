@@ -52,6 +52,8 @@ class _RatioEstimator(TrackEstimator):
     """Estimators of sharing ratios at sleeper positions: ``y`` is one row of
     ratios (n,) or one row per passage (m, n), compared with ``predict(X)`` broadcast."""
 
+    fits_on = "ratios"  #: what ``fit`` takes: sharing ratios at positions, or passages
+
     def _targets(self, X, y):
         r = _ratios(y, _positions(X).size)
         return r[0] if np.ndim(y) == 1 else r

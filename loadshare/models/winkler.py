@@ -26,7 +26,7 @@ from loadshare.models.passage import as_passages, stack_measurements
 from loadshare.sharing.ratios import RatioInputError
 
 __all__ = ["CHN60N_EI", "winkler_beta", "winkler_modulus", "winkler_deflection",
-           "winkler_reactions", "WinklerBeam"]
+           "winkler_reactions", "WinklerSharing", "WinklerBeam"]
 
 #: Bending stiffness of one CHN60N rail, N m² (E = 2.1e11 Pa, I = 3.05e-5 m⁴).
 CHN60N_EI = 6.4e6
@@ -73,66 +73,163 @@ def winkler_reactions(x_sleepers, axle_x, loads, u, spacing, EI=CHN60N_EI) -> np
     return u * a * np.einsum("...an,a->...n", w, q)
 
 
-class WinklerBeam(TrackEstimator):
-    """Winkler (Zimmermann) track model as an estimator.
+class _Winkler(TrackEstimator):
+    """What both Winkler estimators share: the modulus ``u`` fitted in ``log u``
+    by Levenberg-Marquardt, its Jacobian covariance, the derived ``beta_``
+    and ``k_support_``."""
 
-    Two uses, chosen by the type of ``X``:
+    def _check_settings(self) -> tuple[float, float]:
+        EI = float(check_positive("EI", self.EI))
+        u0 = float(check_positive("track modulus u", self.u))
+        check_positive("spacing", self.spacing)
+        return EI, u0
 
-    * **ratios** (``X`` = sleeper positions (n,) in m relative to the first
-      axle, ``y`` = sharing ratios in %, (n,) or (m, n)): the predicted
-      ratio is the Zimmermann reaction normalised like Eq. (2),
-      ``total · Σ_a w(x_i − x_a) / Σ_j Σ_a w(x_j − x_a)`` with axles at
-      ``axle_x_m`` (dual axle: ``(0, -1.8)``, ``total = 200``).  Only the
-      shape enters, so the load is not needed; ``fit`` finds β (and
-      ``u = 4 EI β⁴`` with the given ``EI``).
-    * **displacements** (``X`` = list of
-      :class:`~loadshare.models.TrainPassage`, ``y`` = (n_samples,
-      n_channels) per passage in m): the sleeper displacement is the rail
-      deflection at the sleeper, superposed over the passage's axles at
-      their positions ``x_a(t)``.  ``fit`` finds ``u`` (EI given) and, with
-      ``fit_load=True``, a common factor on every axle load (the load
-      unknown up to its distribution).
+    def _solve(self, resid, p0, names, n_ok: int, EI: float):
+        sol = least_squares(resid, p0, method="lm", xtol=1e-12, ftol=1e-12)
+        dof = n_ok - len(p0)
+        J = sol.jac
+        s2 = 2.0 * sol.cost / dof if dof > 0 else np.nan
+        try:
+            cov = np.linalg.inv(J.T @ J) * s2  # scaled residuals: the scale cancels
+        except np.linalg.LinAlgError:
+            cov = np.full((len(p0), len(p0)), np.inf)
+        self.param_names_ = tuple(names)
+        self.params_ = np.asarray(sol.x, dtype=float)
+        self.cov_ = cov
+        self.u_ = float(np.exp(sol.x[0]))
+        self.u_stderr_ = float(self.u_ * np.sqrt(cov[0, 0]))
+        self.beta_ = float(winkler_beta(self.u_, EI))
+        self.k_support_ = self.u_ * float(self.spacing)
+        return sol, cov
+
+    def _modulus(self) -> float:
+        u = getattr(self, "u_", self.u)
+        check_positive("track modulus u", u)
+        return u
+
+    def reactions(self, x_sleepers, axle_x, loads) -> np.ndarray:
+        """Sleeper reactions (N) with the fitted (or given) modulus."""
+        return winkler_reactions(x_sleepers, axle_x, loads, self._modulus(), self.spacing, self.EI)
+
+
+class WinklerSharing(_Winkler):
+    """Sharing ratios of the Winkler (Zimmermann) track, fitted to measured ratios.
+
+    ``X`` = sleeper positions (n,) in m relative to the first axle, ``y`` =
+    sharing ratios in %, (n,) or (m, n).  The predicted ratio is the
+    Zimmermann reaction normalised like Eq. (2)::
+
+        beta_i = total · Σ_a w(x_i − x_a) / Σ_j Σ_a w(x_j − x_a)
+
+    with axles at ``axle_x_m`` (dual axle: ``(0, -1.8)``, ``total = 200``).
+    Only the shape enters, so the load is not needed; ``fit`` finds β (and
+    ``u = 4 EI β⁴`` with the given ``EI``).
 
     Parameters
     ----------
     EI : rail bending stiffness, N m² (one rail).
     spacing : sleeper spacing a, m (for reactions and ``k_support_``).
     u : starting (or, unfitted, the used) track modulus, N/m².
-    axle_x_m : axle positions for the ratio use, m.
+    axle_x_m : axle positions, m.
     total : what the ratios add up to (100 single axle, 200 dual).
-    fit_load : displacement use: fit a load factor too.
 
     Attributes
     ----------
     u_, u_stderr_ : track modulus (N/m²) and its standard error.
     beta_ : β (1/m);  k_support_ = u_ · a (N/m, Zimmermann).
-    load_factor_, load_factor_stderr_ : displacement use with ``fit_load``.
-    params_, cov_ : the fitted parameters (``param_names_``: ``log_u`` [,
-        ``load_factor``]) and their covariance (Jacobian based, scaled by
-        the residual variance).
+    params_, cov_ : ``log_u`` (``param_names_``) and its variance
+        (Jacobian based, scaled by the residual variance).
     """
 
+    fits_on = "ratios"  #: what ``fit`` takes: sharing ratios at positions, or passages
+
     def __init__(self, EI: float = CHN60N_EI, spacing: float = 0.6, u: float = 8.0e7,
-                 axle_x_m=(0.0,), total: float = 100.0, fit_load: bool = False):
+                 axle_x_m=(0.0,), total: float = 100.0):
         self.EI = EI
         self.spacing = spacing
         self.u = u
         self.axle_x_m = axle_x_m
         self.total = total
-        self.fit_load = fit_load
-
-    # -------------------------------------------------------------- model
-    @staticmethod
-    def _is_passages(X) -> bool:
-        from loadshare.models.passage import TrainPassage
-
-        return isinstance(X, TrainPassage) or (isinstance(X, (list, tuple)) and len(X) > 0
-                                               and isinstance(X[0], TrainPassage))
 
     def _ratio_model(self, x, u):
         xa = np.atleast_1d(np.asarray(self.axle_x_m, dtype=float))
         w = winkler_deflection(x[:, None] - xa[None, :], 1.0, u, self.EI).sum(axis=1)
         return self.total * w / w.sum()
+
+    def fit(self, X, y):
+        EI, u0 = self._check_settings()
+        x = np.asarray(X, dtype=float).reshape(-1)
+        r = np.asarray(y, dtype=float)
+        r2 = r[None, :] if r.ndim == 1 else r
+        if r2.ndim != 2 or r2.shape[1] != x.size:
+            raise RatioInputError(f"y has shape {r.shape}; expected ({x.size},) or (m, {x.size})")
+        ok = np.isfinite(r2)
+
+        def resid(p):
+            return (np.broadcast_to(self._ratio_model(x, np.exp(p[0])), r2.shape) - r2)[ok]
+
+        self._solve(resid, [np.log(u0)], ["log_u"], int(ok.sum()), EI)
+        return self
+
+    def predict(self, X):
+        return self._ratio_model(np.asarray(X, dtype=float).reshape(-1), self._modulus())
+
+    def _residuals(self, X, y):
+        meas = np.asarray(y, dtype=float)
+        pred = np.broadcast_to(self.predict(X), meas.shape)
+        ok = np.isfinite(meas)
+        return meas[ok], pred[ok]
+
+
+class WinklerBeam(_Winkler):
+    """Sleeper displacement histories of the Winkler (Zimmermann) track under passages.
+
+    ``X`` = list of :class:`~loadshare.models.TrainPassage`, ``y`` =
+    (n_samples, n_channels) per passage in m: the sleeper displacement is
+    the rail deflection at the sleeper, superposed over the passage's axles
+    at their positions ``x_a(t)``::
+
+        y_ch(t) = f Σ_a Q_a w(x_ch − x_a(t))
+
+    ``fit`` finds ``u`` (EI given) and, with ``fit_load=True``, the common
+    factor ``f`` on every axle load (the load unknown up to its
+    distribution).  Sharing ratios are :class:`WinklerSharing`'s job.
+
+    Parameters
+    ----------
+    EI : rail bending stiffness, N m² (one rail).
+    spacing : sleeper spacing a, m (for reactions and ``k_support_``).
+    u : starting (or, unfitted, the used) track modulus, N/m².
+    fit_load : fit the load factor ``f`` too.
+
+    Attributes
+    ----------
+    u_, u_stderr_ : track modulus (N/m²) and its standard error.
+    beta_ : β (1/m);  k_support_ = u_ · a (N/m, Zimmermann).
+    load_factor_, load_factor_stderr_ : with ``fit_load``.
+    params_, cov_ : the fitted parameters (``param_names_``: ``log_u`` [,
+        ``load_factor``]) and their covariance (Jacobian based, scaled by
+        the residual variance).
+    """
+
+    fits_on = "passages"  #: what ``fit`` takes: sharing ratios at positions, or passages
+
+    def __init__(self, EI: float = CHN60N_EI, spacing: float = 0.6, u: float = 8.0e7,
+                 fit_load: bool = False):
+        self.EI = EI
+        self.spacing = spacing
+        self.u = u
+        self.fit_load = fit_load
+
+    @staticmethod
+    def _passages(X):
+        from loadshare.models.passage import TrainPassage
+
+        if isinstance(X, TrainPassage) or (isinstance(X, (list, tuple)) and len(X) > 0
+                                           and isinstance(X[0], TrainPassage)):
+            return as_passages(X)
+        raise RatioInputError("WinklerBeam takes passages (TrainPassage); "
+                              "for sharing ratios at sleeper positions use WinklerSharing")
 
     def _passage_model(self, passages, u, factor=1.0):
         b = float(winkler_beta(u, self.EI))
@@ -149,85 +246,34 @@ class WinklerBeam(TrackEstimator):
             out.append(y[:, ch])
         return out
 
-    # -------------------------------------------------------------- API
     def fit(self, X, y):
-        EI = float(check_positive("EI", self.EI))
-        u0 = float(check_positive("track modulus u", self.u))
-        check_positive("spacing", self.spacing)
-        if self._is_passages(X):
-            ps = as_passages(X)
-            meas = np.concatenate([m.ravel() for m in stack_measurements(ps, y)])
-            ok = np.isfinite(meas)
-            scale = np.nanstd(meas[ok]) or 1.0
+        EI, u0 = self._check_settings()
+        ps = self._passages(X)
+        meas = np.concatenate([m.ravel() for m in stack_measurements(ps, y)])
+        ok = np.isfinite(meas)
+        scale = np.nanstd(meas[ok]) or 1.0
 
-            def resid(p):
-                f = p[1] if self.fit_load else 1.0
-                pr = np.concatenate([m.ravel() for m in self._passage_model(ps, np.exp(p[0]), f)])
-                return (pr[ok] - meas[ok]) / scale
+        def resid(p):
+            f = p[1] if self.fit_load else 1.0
+            pr = np.concatenate([m.ravel() for m in self._passage_model(ps, np.exp(p[0]), f)])
+            return (pr[ok] - meas[ok]) / scale
 
-            p0 = [np.log(u0)] + ([1.0] if self.fit_load else [])
-            names = ["log_u"] + (["load_factor"] if self.fit_load else [])
-        else:
-            x = np.asarray(X, dtype=float).reshape(-1)
-            r = np.asarray(y, dtype=float)
-            r2 = r[None, :] if r.ndim == 1 else r
-            if r2.ndim != 2 or r2.shape[1] != x.size:
-                raise RatioInputError(f"y has shape {r.shape}; expected ({x.size},) or (m, {x.size})")
-            ok = np.isfinite(r2)
-            scale = 1.0
-
-            def resid(p):
-                return (np.broadcast_to(self._ratio_model(x, np.exp(p[0])), r2.shape) - r2)[ok]
-
-            p0, names = [np.log(u0)], ["log_u"]
-            if self.fit_load:
-                raise RatioInputError("fit_load applies to displacement fits (X = passages), "
-                                      "sharing ratios do not depend on the load")
-        sol = least_squares(resid, p0, method="lm", xtol=1e-12, ftol=1e-12)
-        dof = int(ok.sum()) - len(p0)
-        J = sol.jac
-        s2 = 2.0 * sol.cost / dof if dof > 0 else np.nan
-        try:
-            cov = np.linalg.inv(J.T @ J) * s2  # scaled residuals: the scale cancels
-        except np.linalg.LinAlgError:
-            cov = np.full((len(p0), len(p0)), np.inf)
-        self.param_names_ = tuple(names)
-        self.params_ = np.asarray(sol.x, dtype=float)
-        self.cov_ = cov
-        self.u_ = float(np.exp(sol.x[0]))
-        self.u_stderr_ = float(self.u_ * np.sqrt(cov[0, 0]))
-        self.beta_ = float(winkler_beta(self.u_, EI))
-        self.k_support_ = self.u_ * float(self.spacing)
+        p0 = [np.log(u0)] + ([1.0] if self.fit_load else [])
+        names = ["log_u"] + (["load_factor"] if self.fit_load else [])
+        sol, cov = self._solve(resid, p0, names, int(ok.sum()), EI)
         if self.fit_load:
             self.load_factor_ = float(sol.x[1])
             self.load_factor_stderr_ = float(np.sqrt(cov[1, 1]))
         return self
 
     def predict(self, X):
-        u = getattr(self, "u_", self.u)
-        check_positive("track modulus u", u)
-        if self._is_passages(X):
-            f = getattr(self, "load_factor_", 1.0)
-            return np.concatenate(self._passage_model(as_passages(X), u, f), axis=0)
-        return self._ratio_model(np.asarray(X, dtype=float).reshape(-1), u)
+        """Displacement (m), the passages' samples stacked: (Σ n_samples, n_channels)."""
+        return np.concatenate(self.predict_passages(X), axis=0)
 
     def predict_passages(self, X) -> list[np.ndarray]:
         """Displacement (m) per passage, (n_samples, n_channels) each."""
-        u = getattr(self, "u_", self.u)
-        return self._passage_model(as_passages(X), u, getattr(self, "load_factor_", 1.0))
-
-    def reactions(self, x_sleepers, axle_x, loads) -> np.ndarray:
-        """Sleeper reactions (N) with the fitted (or given) modulus."""
-        u = getattr(self, "u_", self.u)
-        return winkler_reactions(x_sleepers, axle_x, loads, u, self.spacing, self.EI)
+        u = self._modulus()
+        return self._passage_model(self._passages(X), u, getattr(self, "load_factor_", 1.0))
 
     def _targets(self, X, y):
-        if self._is_passages(X):
-            return np.concatenate(stack_measurements(as_passages(X), y), axis=0)
-        return np.asarray(y, dtype=float)
-
-    def _residuals(self, X, y):
-        meas = self._targets(X, y)
-        pred = np.broadcast_to(self.predict(X), meas.shape)
-        ok = np.isfinite(meas)
-        return meas[ok], pred[ok]
+        return np.concatenate(stack_measurements(self._passages(X), y), axis=0)

@@ -38,6 +38,7 @@ from the loaded sleeper (m, positive behind the load).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,7 +49,7 @@ from loadshare.errors import InputError
 from loadshare.sharing.influence import PassageSamples, fit_influence, lowpass_zero_phase
 from loadshare.passages.finder import Passage, get_passages
 from loadshare.passages.sleepers import sleeper_channels, sleeper_displacement, window
-from loadshare.models.track_models import fit_models
+from loadshare.sharing.chain import ShareChain, register_step
 
 SINGLE_LABELS = ["3'", "2'", "1", "2", "3"]
 DUAL_LABELS = ["6'", "5'", "1", "2", "3", "4", "5", "6"]
@@ -244,6 +245,9 @@ class ShareResult:
     config: ShareConfig
     boot: dict = field(default_factory=dict)  #: key -> ratios.BootstrapResult of ``ratio_pct``
     left_out: list = field(default_factory=list)  #: passages the manifest's vehicles do not explain
+    sleepers: list = field(default_factory=list)  #: the instrumented sleepers' channels, in the data's order
+    spacing_m: float = 0.6  #: sleeper spacing of the campaign [m]
+    chain: ShareChain | None = None  #: the steps that made this result
 
     def to_json(self) -> dict:
         return {
@@ -266,19 +270,68 @@ class ShareResult:
         }
 
 
-def compute_sharing(tree, cfg: ShareConfig | None = None, passages=None) -> ShareResult:
-    """Single and dual axle sharing ratios with bootstrap intervals over passages."""
+class Ratios(NamedTuple):
+    """What the ratios step gives: the single and dual JSON blocks and the
+    bootstrap replicates behind their ``ratio_pct``."""
+
+    single: dict
+    dual: dict
+    boot: dict
+
+
+def compute_sharing(tree, cfg: ShareConfig | None = None, passages=None, *,
+                    chain: ShareChain | None = None) -> ShareResult:
+    """Single and dual axle sharing ratios with bootstrap intervals over passages.
+
+    ``chain`` chooses the steps (:class:`~loadshare.sharing.chain.ShareChain`:
+    zero and filter, influence line, ratios, rail-seat check, models, each by
+    name or as a callable, and the models step's estimators); by default the
+    documented method.
+    """
     cfg = cfg or ShareConfig()
-    spacing = float(tree.attrs.get("track_sleeper_spacing_m", 0.6))
-    sleepers = sleeper_channels(tree)
+    chain = chain or ShareChain()
     passages = passages if passages is not None else get_passages(tree)
     left_out = [p.passage for p in passages if getattr(p, "status", "ok") != "ok"]
     passages = [p for p in passages if getattr(p, "status", "ok") == "ok"]
     if len(passages) < 2:
         raise InputError(f"sharing ratios need at least 2 passages with intervals; the campaign has {len(passages)}")
-    data = [passage_data(tree, p, sleepers, cfg) for p in passages]
-    samples = [_samples(d, sleepers, cfg) for d in data]
-    line = fit_influence(samples, half_width_m=cfg.fit_half_width_m, step_m=cfg.fit_step_m)
+    res = ShareResult({}, {}, passages, [], None, [], [], {}, cfg,
+                      left_out=[{"passage": pid, "why": "the manifest's vehicles do not explain the axles found"}
+                                for pid in left_out],
+                      sleepers=sleeper_channels(tree), spacing_m=float(tree.attrs.get("track_sleeper_spacing_m", 0.6)),
+                      chain=chain)
+    steps = chain.resolved()
+    res.data = steps["zero_filter"](tree, res)
+    res.influence = steps["influence"](tree, res)
+    res.single, res.dual, res.boot = steps["ratios"](tree, res)
+    res.applied = list(res.data[0].applied) if res.data else []
+    if left_out:
+        res.applied.append(f"left out, the manifest's vehicles do not explain their axles: {', '.join(left_out)}")
+    res.rail_seat = steps["rail_seat"](tree, res)
+    res.models = steps["models"](tree, res, chain.estimators)
+    return res
+
+
+@register_step("zero_filter", "default")
+def zero_and_filter(tree, res: ShareResult) -> list[PassageData]:
+    """Each passage's sleeper displacement zeroed on its quiet data and low-passed (:func:`passage_data`)."""
+    return [passage_data(tree, p, res.sleepers, res.config) for p in res.passages]
+
+
+@register_step("influence", "default")
+def deconvolved_influence(tree, res: ShareResult):
+    """The displacement influence line per unit axle load, deconvolved from every
+    decimated sample of every passage (:func:`~loadshare.sharing.influence.fit_influence`)."""
+    cfg = res.config
+    samples = [_samples(d, res.sleepers, cfg) for d in res.data]
+    return fit_influence(samples, half_width_m=cfg.fit_half_width_m, step_m=cfg.fit_step_m)
+
+
+@register_step("ratios", "default")
+def sharing_ratios(tree, res: ShareResult) -> Ratios:
+    """Single and dual axle ratios from the influence line, beside the paper's
+    procedure and the direct estimate from every bogie, each with its bootstrap."""
+    cfg, line, data, passages, spacing = res.config, res.influence, res.data, res.passages, res.spacing_m
     P = len(passages)
     rng_seed = cfg.seed
 
@@ -304,9 +357,11 @@ def compute_sharing(tree, cfg: ShareConfig | None = None, passages=None) -> Shar
     bogie_m = _bogie_spacing(passages)
     x_dual = np.array([-1.2, -0.6, 0, 0.6, 1.2, 1.8, 2.4, 3.0]) * (spacing / 0.6)
     dual = {"bogie_spacing_m": bogie_m}
+    boots = {"single": b_single}
     if bogie_m is not None:
         est_dual = _dual_from_g(line, line.g, spacing, bogie_m)
         b_dual = boot_of(lambda w: _dual_from_g(line, line.solve(w), spacing, bogie_m))
+        boots["dual"] = b_dual
         dual.update(_ratio_block(DUAL_LABELS, est_dual, b_dual, cfg, 200.0, x_dual))
         dual["method"] = "influence line superposed for one bogie, Wheel A above Sleeper 1 and Wheel B behind it"
         for which, key, text in (("last", "paper", "last bogie of the last vehicle, two steps (paper Sec. 3.2)"),
@@ -319,18 +374,15 @@ def compute_sharing(tree, cfg: ShareConfig | None = None, passages=None) -> Shar
                 dual[key] = _ratio_block(DUAL_LABELS, stat(per_passage), bd, cfg, 200.0, x_dual)
                 dual[key]["method"] = text
                 dual[key]["n_bogies"] = int(sum(len(r) for r in per_passage))
-    applied = list(data[0].applied) if data else []
-    boots = {"single": b_single}
-    if bogie_m is not None:
-        boots["dual"] = b_dual
-    if left_out:
-        applied.append(f"left out, the manifest's vehicles do not explain their axles: {', '.join(left_out)}")
-    res = ShareResult(single, dual, passages, applied, line, data, [], {}, cfg, boots,
-                      left_out=[{"passage": pid, "why": "the manifest's vehicles do not explain the axles found"}
-                                for pid in left_out])
-    res.rail_seat = rail_seat_check(tree, res, sleepers)
-    res.models = fit_models(tree, res)
-    return res
+    return Ratios(single, dual, boots)
+
+
+@register_step("models", "default")
+def track_models(tree, res: ShareResult, estimators) -> dict:
+    """The estimators fitted to the ratios or to the passages (:func:`~loadshare.models.track_models.fit_models`)."""
+    from loadshare.models.track_models import fit_models  # models come after sharing: imported when used
+
+    return fit_models(tree, res, estimators)
 
 
 def _bogie_spacing(passages):
@@ -340,6 +392,12 @@ def _bogie_spacing(passages):
         for A, B in _bogies(p):
             vals.append(s[B] - s[A])
     return float(np.median(vals)) if vals else None
+
+
+@register_step("rail_seat", "default")
+def rail_seat_step(tree, res: ShareResult) -> list:
+    """The rail-seat check of :func:`rail_seat_check` on the result's sleepers."""
+    return rail_seat_check(tree, res, res.sleepers)
 
 
 def rail_seat_check(tree, res: ShareResult, sleepers) -> list:
