@@ -502,7 +502,8 @@ def _root_attrs(manifest: Manifest, now: str):
 
 
 def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, gap_s=GAP_S,
-                    block_bytes=None, progress=None, strict=False) -> Path:
+                    block_bytes=None, progress=None, strict=False, format: str | None = None,
+                    reader_options: dict | None = None) -> Path:
     """Read the campaign folder ``folder`` into the campaign file ``output``.
 
     Parameters
@@ -533,7 +534,8 @@ def ingest_campaign(folder, output, *, chunk_samples=CHUNK_SAMPLES, compress=0, 
                                                           ("campaign.toml", "sensors.csv", "passages.csv")}:
         raise InputError("output would overwrite an input file", file=output)
     opts = {} if block_bytes is None else {"block_bytes": int(block_bytes)}
-    logs = [read_log(p, **(opts if p.suffix.lower() != ".tdms" else {})) for p in manifest.files]
+    opts.update(reader_options or {})
+    logs = [read_log(p, format, **opts) for p in manifest.files]
     streams, findings = plan_streams(manifest, logs)
     findings += unit_findings(manifest, logs, streams, strict=strict)
     warn_findings(findings)

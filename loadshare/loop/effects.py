@@ -44,6 +44,17 @@ lateral_imbalance({})        wheel loads Q_L,R = Q (1 +- e)/2; the antisymmetric
                              centroid of each half, y = +-L/4), seen at the
                              transducer's lateral position ``y_c`` (negative
                              on the left); see the class.
+
+The library is not a list: every effect is registered once, with the scope
+of places it can act at (:func:`register_effect`; ``sleeper``, ``track``,
+``channel``, ``clock``), and :func:`candidate_library` builds every
+registered candidate at every place of a campaign.  A new effect is one
+subclass of :class:`Effect` in a file of its own, registered there::
+
+    @register_effect(scope="sleeper")
+    class CrackedSleeper(Effect):
+        name = "cracked_sleeper"
+        ...
 """
 from __future__ import annotations
 
@@ -572,37 +583,98 @@ class LateralImbalance(Effect):
         return {"imbalance_fraction": float(p[0]), "left_fraction": float(0.5 * (1.0 + p[0]))}
 
 
-LIBRARY_NAMES = ("voided_sleeper", "support_stiffness", "nonlinear_support", "support_damping",
-                 "transducer_drift", "time_offset", "channel_gain", "lateral_imbalance")
+# ---------------------------------------------------------------- the registry
+#: where an effect can act; the library lists its candidates scope by scope
+#: in this order, and within a scope in the order the effects were registered
+SCOPES = ("sleeper", "track", "channel", "clock")
+
+_REGISTRY: list[tuple[str, str, object]] = []  # (effect name, scope, candidates(model, place))
 
 
-def candidate_library(model, names=None) -> list[Effect]:
-    """Every candidate at every place the campaign allows.
+def register_effect(cls=None, *, scope: str, candidates=None):
+    """Make an effect class a candidate of the library at every place of ``scope``.
 
-    ``names`` restricts the library to those effect names.
+    ``scope``: ``"sleeper"`` (one candidate per instrumented sleeper,
+    ``place`` its label), ``"channel"`` (per transducer, ``place`` its
+    name), ``"track"`` or ``"clock"`` (once, ``place`` None).
+    ``candidates(model, place) -> list[Effect]`` builds them; by default
+    ``cls(place)`` (``cls()`` once).  One class may be registered in
+    several scopes.  Usable as a decorator: ``@register_effect(scope="sleeper")``.
     """
-    d = model.data
-    s_ref = float(getattr(model, "s_ref_m", 2e-4))
-    out: list[Effect] = []
-    for s in d.sleeper_labels:
-        out += [VoidedSleeper(s), HalfVoid(s, "L"), HalfVoid(s, "R"), SleeperStiffness(s),
-                NonlinearSupport(s, s_ref), SupportDamping(s)]
-    out += [StiffnessGradient(), StiffnessProfile(model, "legendre", 3), StiffnessProfile(model, "per_sleeper"),
-            NonlinearSupport(None, s_ref), LateralImbalance()]
-    for c in d.channel_names:
-        out += [ChannelGain(c), TransducerDrift(c), ExponentialDrift(c)]
+    if scope not in SCOPES:
+        raise ValueError(f"unknown effect scope {scope!r} (scopes: {', '.join(SCOPES)})")
+
+    def deco(c):
+        if not (isinstance(c, type) and issubclass(c, Effect) and c.name):
+            raise TypeError(f"{c!r} is not a named Effect subclass")
+        make = candidates or (lambda model, place: [c(place)] if place is not None else [c()])
+        _REGISTRY.append((c.name, scope, make))
+        return c
+
+    return deco(cls) if cls is not None else deco
+
+
+def effect_names() -> tuple[str, ...]:
+    """Names of the registered effects (what ``LoopSettings.effects`` may list)."""
+    return tuple(dict.fromkeys(name for name, _, _ in _REGISTRY))
+
+
+def __getattr__(name):
+    if name == "LIBRARY_NAMES":  # the registry now, not a list frozen at import
+        return effect_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _clock_candidates(model, place) -> list[Effect]:
     # clock offsets are relative: a stream (DAQ module) against the others,
     # or one log file against the rest of its stream
     # (the stream with most channels is the reference clock)
+    d = model.data
     count = {}
     for c in d.channels:
         count[c.stream] = count.get(c.stream, 0) + 1
     streams = sorted(count, key=lambda s: (-count[s], s))
+    out: list[Effect] = []
     if len(streams) > 1:
         out += [TimeOffset(stream=s) for s in streams[1:]]
     files = sorted({f for p in d.passages for f in p.files if f})
     if len(files) > len(streams):
         out += [TimeOffset(file=f) for f in files]
-    if names is not None:
-        out = [e for e in out if e.name in set(names)]
+    return out
+
+
+def _s_ref(model) -> float:
+    return float(getattr(model, "s_ref_m", 2e-4))
+
+
+register_effect(VoidedSleeper, scope="sleeper")
+register_effect(HalfVoid, scope="sleeper", candidates=lambda model, s: [HalfVoid(s, "L"), HalfVoid(s, "R")])
+register_effect(SleeperStiffness, scope="sleeper")
+register_effect(NonlinearSupport, scope="sleeper", candidates=lambda model, s: [NonlinearSupport(s, _s_ref(model))])
+register_effect(SupportDamping, scope="sleeper")
+register_effect(StiffnessGradient, scope="track")
+register_effect(StiffnessProfile, scope="track", candidates=lambda model, _: [
+    StiffnessProfile(model, "legendre", 3), StiffnessProfile(model, "per_sleeper")])
+register_effect(NonlinearSupport, scope="track", candidates=lambda model, _: [NonlinearSupport(None, _s_ref(model))])
+register_effect(LateralImbalance, scope="track")
+register_effect(ChannelGain, scope="channel")
+register_effect(TransducerDrift, scope="channel")
+register_effect(ExponentialDrift, scope="channel")
+register_effect(TimeOffset, scope="clock", candidates=_clock_candidates)
+
+
+def candidate_library(model, names=None) -> list[Effect]:
+    """Every registered candidate at every place the campaign allows.
+
+    ``names`` restricts the library to those effect names.
+    """
+    d = model.data
+    places = {"sleeper": list(d.sleeper_labels), "track": [None], "channel": list(d.channel_names), "clock": [None]}
+    wanted = None if names is None else set(names)
+    out: list[Effect] = []
+    for scope in SCOPES:
+        entries = [(n, make) for n, sc, make in _REGISTRY if sc == scope and (wanted is None or n in wanted)]
+        for place in places[scope]:
+            for _, make in entries:
+                out += make(model, place)
     return out

@@ -41,6 +41,8 @@ SUFFIXES = (".csv", ".txt")
 TIME = "time_s"
 NULLS = ["", "NaN", "nan", "NAN", "-nan", "-NaN"]
 BLOCK_BYTES = 1 << 24
+#: options of :func:`open_log` and their defaults (bytes of the file parsed at once)
+OPTIONS = {"block_bytes": BLOCK_BYTES}
 SPLIT_BYTES = 1 << 20  # a read block at least this long is parsed as two halves at once
 _DT_ROWS = 256
 

@@ -19,6 +19,8 @@ from loadshare.ingest.readers.base import Block, LogFile, LogPart, scaled
 NAME = "TDMS"
 SUFFIXES = (".tdms",)
 BLOCK_ROWS = 1 << 18
+#: options of :func:`open_log` and their defaults (samples per channel read at once)
+OPTIONS = {"block_rows": BLOCK_ROWS}
 
 
 def sniff(head: bytes) -> bool:
