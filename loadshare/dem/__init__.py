@@ -5,3 +5,7 @@ displacement and ballast acceleration) and gives a :mod:`dem_core` run of
 a ballast bed driven by that load, compared with the measurement.
 :mod:`dem_core` knows physics only; this stage knows campaigns.
 """
+
+from loadshare.dem.api import DemValidation, validate  # noqa: E402
+
+__all__ = ["DemValidation", "validate"]

@@ -324,7 +324,10 @@ def read_passages(path, vehicles):
 
 
 def list_log_files(folder: Path, files, toml_path):
-    """The log files to ingest: ``daq.files`` or every ``data/*.csv|*.tdms``."""
+    """The log files to ingest: ``daq.files`` or every file of ``data/`` with a
+    suffix a registered reader picks up (``*.csv``, ``*.tdms``, ...)."""
+    from loadshare.ingest.readers import data_suffixes
+
     if files is not None:
         out = []
         for f in files:
@@ -334,10 +337,12 @@ def list_log_files(folder: Path, files, toml_path):
             out.append(p)
     else:
         data = folder / "data"
-        out = sorted(p for p in data.glob("*") if p.is_file() and p.suffix.lower() in (".csv", ".tdms")) \
+        suffixes = data_suffixes()
+        out = sorted(p for p in data.glob("*") if p.is_file() and p.suffix.lower() in suffixes) \
             if data.is_dir() else []
     if not out:
-        raise InputError("no log files: data/ holds no *.csv or *.tdms and daq.files is not set", file=toml_path)
+        raise InputError(f"no log files: data/ holds no {' or '.join('*' + s for s in data_suffixes())} "
+                         "and daq.files is not set", file=toml_path)
     if len(set(p.resolve() for p in out)) != len(out):
         raise InputError("lists a log file twice", file=toml_path, key="daq.files")
     return out

@@ -512,3 +512,8 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     sharing = corrected_sharing(model, base, cur, effects)
     return LoopResult(data, model, base, cur, steps, noise, diag0, diag1, unexplained, sharing,
                       R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected)
+
+
+from loadshare._callable import make_callable  # noqa: E402
+
+make_callable(__name__)  # loadshare.loop(campaign, **settings) is loadshare.api.loop

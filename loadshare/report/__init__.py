@@ -9,3 +9,7 @@ this boundary) and terminal summaries (:mod:`~loadshare.report.summary`).
 from loadshare.report.html import build_report, write_report
 
 __all__ = ["build_report", "write_report"]
+
+from loadshare._callable import make_callable  # noqa: E402
+
+make_callable(__name__)  # loadshare.report(campaign, ...) is loadshare.api.report

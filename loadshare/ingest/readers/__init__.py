@@ -69,6 +69,15 @@ def readers() -> dict[str, Reader]:
     return {k: _READERS[k] for k in sorted(_READERS, key=lambda k: k in _FALLBACK)}
 
 
+def data_suffixes() -> tuple[str, ...]:
+    """Suffixes of the files the ingest takes from a campaign's ``data/`` by
+    itself: each reader's ``DATA_SUFFIXES`` (its ``SUFFIXES`` when it has none)."""
+    out = []
+    for r in _READERS.values():
+        out += [s for s in getattr(r, "DATA_SUFFIXES", r.SUFFIXES) if s not in out]
+    return tuple(sorted(out))
+
+
 def sniff(head: bytes):
     """The reader that recognises ``head`` (the file's first bytes), or None."""
     return next((r for r in readers().values() if r.sniff(head)), None)
@@ -124,5 +133,5 @@ register_reader(csv_log, fallback=True)
 #: the built-in readers, tried in this order (kept for callers of the old name)
 PLUGINS = (tdms_log, csv_log)
 
-__all__ = ["read_log", "register_reader", "readers", "reader_options", "sniff", "Reader",
+__all__ = ["read_log", "register_reader", "readers", "reader_options", "data_suffixes", "sniff", "Reader",
            "PLUGINS", "LogFile", "LogPart", "Block"]

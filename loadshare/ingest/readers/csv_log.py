@@ -38,6 +38,7 @@ from loadshare.ingest.readers.base import JITTER, Block, LogFile, LogPart, check
 
 NAME = "CSV"
 SUFFIXES = (".csv", ".txt")
+DATA_SUFFIXES = (".csv",)  # a .txt in data/ is a note unless daq.files lists it
 TIME = "time_s"
 NULLS = ["", "NaN", "nan", "NAN", "-nan", "-NaN"]
 BLOCK_BYTES = 1 << 24
