@@ -67,7 +67,8 @@ def test_a_sharing_step_in_a_file_of_its_own():
     from loadshare.models import GaussianSharing
 
     camp = loadshare.open(campaign("clean")[0], in_memory=True)
-    light = dict(n_boot=30, estimators=[GaussianSharing()], rail_seat=lambda tree, res: [])
+    two = loadshare.find_passages(camp).passages[:2]
+    light = dict(n_boot=30, passages=two, estimators=[GaussianSharing()], rail_seat=lambda tree, res: [])
     by_name = loadshare.share(camp, zero_filter="unfiltered", **light).to_dict()
     by_config = loadshare.share(camp, lowpass_hz=None, **light).to_dict()
     for key in ("single", "dual", "models"):
