@@ -135,3 +135,35 @@ def test_stage_packages_stay_importable_and_callable():
     assert callable(loadshare.loop) and callable(loadshare.report)
     assert loadshare.loop.LoopSettings is LoopSettings
     assert callable(loadshare.dem.validate)
+
+
+def test_dem_validate_one_sleeper_and_passage(monkeypatch):
+    """The wiring only (the bed's physics is tested in test_dem_bridge): a stand-in
+    bed that answers the load with a spring of 80 kN/mm and a still bed."""
+    import xarray as xr
+
+    from loadshare.dem import bridge
+    from test_dem_bridge import _tiny_campaign
+
+    seen = {}
+
+    def spring_bed(t, load, cfg):
+        seen["cfg"] = cfg
+        t = np.asarray(t) - t[0]
+        return xr.Dataset({"sleeper_displacement_m": ("time", np.asarray(load) / 8e7),
+                           "ballast_acceleration_m_s2": ("time", np.zeros(t.size)),
+                           "rail_seat_load_N": ("time", np.asarray(load))}, coords={"time": t})
+
+    monkeypatch.setattr(bridge, "simulate_ballast_bed", spring_bed)
+    v = loadshare.dem.validate(_tiny_campaign(), "4", "P1", duration_s=0.6, grain_diameter_m=0.03)
+    assert seen["cfg"].grain_diameter_m == 0.03 and seen["cfg"].max_duration_s == 0.6
+    assert seen["cfg"].accelerometer_depth_m == 0.2  # the campaign's accelerometer
+    assert v.comparison["channels"]["rail_seat_load"] == "RSL4"
+    # the tiny campaign's displacement is 1 mm per 80 kN: the spring reproduces it
+    assert v.comparison["displacement_rmse_mm"] < 0.02
+    df = v.to_dataframe()
+    assert tuple(df.columns) == TIDY_COLUMNS and (df.quantity == "displacement_rmse_mm").sum() == 1
+    assert "simulated_sleeper_displacement_m" in v.to_xarray()
+    assert json.loads(v.to_json())["passage"] == "P1"
+    with pytest.raises(InputError, match="unknown ballast bed setting"):
+        loadshare.dem.validate(_tiny_campaign(), "4", "P1", grains=3)
