@@ -38,9 +38,12 @@ from loadshare.ingest.readers.base import JITTER, Block, LogFile, LogPart, check
 
 NAME = "CSV"
 SUFFIXES = (".csv", ".txt")
+DATA_SUFFIXES = (".csv",)  # a .txt in data/ is a note unless daq.files lists it
 TIME = "time_s"
 NULLS = ["", "NaN", "nan", "NAN", "-nan", "-NaN"]
 BLOCK_BYTES = 1 << 24
+#: options of :func:`open_log` and their defaults (bytes of the file parsed at once)
+OPTIONS = {"block_bytes": BLOCK_BYTES}
 SPLIT_BYTES = 1 << 20  # a read block at least this long is parsed as two halves at once
 _DT_ROWS = 256
 
