@@ -12,6 +12,7 @@ import importlib
 DEM_COMMANDS = {
     "run": ("loadshare.commands.dem_run",
             "one passage's rail-seat load on a DEM bed, compared with the measured response"),
+    "calibrate-sand": ("loadshare.commands.dem_calibrate_sand", "angle of repose of enlarged sand: calibrates mu and mu_r"),
 }
 
 
