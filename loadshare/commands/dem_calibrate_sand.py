@@ -11,7 +11,9 @@ and ``calibrated``.
 """
 from __future__ import annotations
 
+import os
 import sys
+import time
 
 from loadshare.errors import InputError
 
@@ -55,6 +57,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=d.seed)
     parser.add_argument("--threads", type=int, default=None,
                         help="numba threads per pour (default: 1 below 4000 grains)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="pours of one sweep step run side by side in this many processes")
     parser.add_argument("--json", default=None, help="write the sweep and the calibrated values here")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -81,6 +85,8 @@ def run(args) -> int:
     from loadshare.dem.sand_calibration import (LAB_ANGLE_DEG, calibrate, estimate_seconds,
                                                 format_table)
 
+    if args.jobs < 1:
+        raise InputError("must be at least 1", key="--jobs")
     frictions = _floats(args.friction, "--friction")
     rolling = _floats(args.rolling, "--rolling") if args.rolling.strip() else []
     base = _config(args)
@@ -89,19 +95,24 @@ def run(args) -> int:
     each = estimate_seconds(base)
     print(f"{n_pours} pours of {base.n_particles} grains ({1e3 * base.d_min_m:g}-"
           f"{1e3 * base.d_max_m:g} mm) onto a {1e3 * base.disc_diameter_m:g} mm disc; "
-          f"estimated {each / 60:.1f} min each, {n_pours * each / 60:.0f} min in all "
+          f"estimated {each / 60:.1f} min each, {n_pours * each / 60 / min(args.jobs, os.cpu_count() or 1):.0f} min "
+          f"in all "
           f"(fewer pours when friction alone meets the angle)", flush=True)
 
     def progress(text):
         print(text, file=sys.stderr, flush=True)
 
+    t0 = time.perf_counter()
     result = calibrate(base, frictions=frictions, rolling=rolling, lab_angle_deg=lab,
-                       check=not args.no_check, progress=None if args.quiet else progress)
+                       check=not args.no_check, progress=None if args.quiet else progress,
+                       jobs=args.jobs)
+    result["wall_s"] = time.perf_counter() - t0
     result["config"] = {"disc_diameter_m": base.disc_diameter_m, "drop_height_m": base.drop_height_m,
                         "d_min_m": base.d_min_m, "d_max_m": base.d_max_m,
                         "pour_rate_kg_s": base.pour_rate_kg_s, "seed": base.seed}
     print(format_table(result))
-    print(f"{base.n_particles} grains per pour, {result['total_wall_s'] / 60:.1f} min in all")
+    print(f"{base.n_particles} grains per pour, {len(result['sweep'])} pours, "
+          f"{result['wall_s'] / 60:.1f} min in all")
     if args.json:
         from loadshare.atomic import write_json
 

@@ -76,8 +76,9 @@ class PourConfig:
     layers at its top, at most ``pour_rate_kg_s``, moving down at
     ``insert_speed_m_s``; a slot still occupied by an earlier grain is skipped
     (the funnel is backing up).  After the last grain the heap settles for
-    at least ``settle_s`` and until its fastest grain is slower than
-    ``rest_speed_m_s`` (at most ``settle_max_s``).  Grains that run off the
+    at least ``settle_s`` and until 99 % of its grains are slower than
+    ``rest_speed_m_s`` (at most ``settle_max_s``; a lone rattler does not
+    hold it up).  Grains that run off the
     disc fall onto a catch floor ``catch_depth_m`` below it.
     """
 
@@ -103,7 +104,7 @@ class PourConfig:
     pour_rate_kg_s: float = 0.15
     insert_speed_m_s: float = 0.5
     settle_s: float = 0.15
-    settle_max_s: float = 0.6
+    settle_max_s: float = 0.4
     rest_speed_m_s: float = 0.01
     catch_depth_m: float = 0.015
     safety: float = 0.3
@@ -142,13 +143,14 @@ class PourConfig:
 
 @dataclass
 class PourResult:
-    """A settled heap: grain centres ``positions`` (n, 3) and ``radii`` (n,)
-    in m, the disc at z = 0 with its axis along z; the angles (deg), the apex
+    """A settled heap: grain centres ``positions`` (n, 3), ``radii`` (n,)
+    in m and ``velocities`` (n, 3) in m/s, the disc at z = 0 with its axis along z; the angles (deg), the apex
     height (m), run statistics."""
 
     config: PourConfig
     positions: np.ndarray
     radii: np.ndarray
+    velocities: np.ndarray
     heap_height_m: float
     angle_eq4_deg: float
     angle_slope_deg: float
@@ -373,22 +375,21 @@ def run_pour(cfg: PourConfig, progress: Callable[[str], None] | None = None) -> 
     vmax = math.inf
     while True:
         sim.run(time=chunk, dt=dt)
-        # only the heap and the grains still above it must be at rest
-        moving = heap_grains(sim.positions, sim.radii, cfg.disc_radius_m) | (
-            (sim.positions[:, 2] > 0.0)
-            & (np.hypot(sim.positions[:, 0], sim.positions[:, 1]) < 0.5 * cfg.funnel_top_diameter_m))
-        vmax = float(np.max(np.linalg.norm(sim.velocities[moving], axis=1))) \
-            if np.any(moving) else 0.0
+        # only the heap must be at rest; what ran off may roll on
+        on = heap_grains(sim.positions, sim.radii, cfg.disc_radius_m)
+        vmax = float(np.quantile(np.linalg.norm(sim.velocities[on], axis=1), 0.99)) \
+            if np.any(on) else 0.0
         settled = sim.time - t_end >= cfg.settle_s and vmax < cfg.rest_speed_m_s
         if settled or sim.time - t_end >= cfg.settle_max_s:
             break
         if progress:
-            progress(f"settling, t = {sim.time:.3f} s, fastest grain {vmax:.3f} m/s, "
+            progress(f"settling, t = {sim.time:.3f} s, 99 % of the heap below {vmax:.3f} m/s, "
                      f"{_time.perf_counter() - t0:.0f} s")
     x = np.array(sim.positions)
     r = np.array(sim.radii)
     m = measure_heap(x, r, cfg)
-    return PourResult(config=cfg, positions=x, radii=r, heap_height_m=m["heap_height_m"],
+    return PourResult(config=cfg, positions=x, radii=r, velocities=np.array(sim.velocities),
+                      heap_height_m=m["heap_height_m"],
                       angle_eq4_deg=m["angle_eq4_deg"], angle_slope_deg=m["angle_slope_deg"],
                       n_on_disc=m["n_on_disc"], simulated_s=sim.time, steps=sim.step_count,
                       wall_s=_time.perf_counter() - t0, max_speed_m_s=vmax)
@@ -414,7 +415,7 @@ def interpolate_to(xs, ys, target: float) -> float | None:
 
 def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLING,
               lab_angle_deg: float = LAB_ANGLE_DEG, tolerance_deg: float = 0.5, check=True,
-              progress: Callable[[str], None] | None = None) -> dict:
+              progress: Callable[[str], None] | None = None, jobs: int = 1) -> dict:
     """The calibration loop of Section 4.2.1, with rolling resistance as the
     added effect.
 
@@ -428,6 +429,9 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
     3. With ``check``, pour once more at the calibrated values: that run's
        angle, not the interpolation, is the reported result.
 
+    The pours of one step are independent: ``jobs > 1`` runs them in that
+    many processes (each pour on its own thread count, ``base.threads``).
+
     Returns ``lab_angle_deg``, ``sweep`` (one row per pour: ``mu``, ``mu_r``,
     ``angle_eq4_deg``, ``angle_slope_deg``, ``heap_height_mm``,
     ``n_on_disc``, ``wall_s``), ``calibrated`` and ``error_deg`` before and
@@ -435,22 +439,35 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
     """
     rows = []
 
-    def pour(mu, mu_r, stage):
-        cfg = dataclasses.replace(base, mu=float(mu), mu_r=float(mu_r))
+    def stage_pours(pairs, stage):
+        cfgs = [dataclasses.replace(base, mu=float(mu), mu_r=float(mr)) for mu, mr in pairs]
         if progress:
-            progress(f"pour {len(rows) + 1}: mu = {mu:.3f}, mu_r = {mu_r:.3f} ({stage})")
-        res = run_pour(cfg, progress=progress)
-        row = {"mu": float(mu), "mu_r": float(mu_r), "stage": stage,
-               "angle_eq4_deg": res.angle_eq4_deg, "angle_slope_deg": res.angle_slope_deg,
-               "heap_height_mm": 1e3 * res.heap_height_m, "n_on_disc": res.n_on_disc,
-               "wall_s": res.wall_s, "steps": res.steps}
-        rows.append(row)
-        if progress:
-            progress(f"  -> Eq. 4 {res.angle_eq4_deg:.1f} deg, slope {res.angle_slope_deg:.1f} deg, "
-                     f"{res.wall_s:.0f} s")
-        return row
+            for k, c in enumerate(cfgs):
+                progress(f"pour {len(rows) + k + 1}: mu = {c.mu:.3f}, mu_r = {c.mu_r:.3f} ({stage})")
+        if jobs > 1 and len(cfgs) > 1:
+            from concurrent.futures import ProcessPoolExecutor
 
-    sliding = [pour(mu, 0.0, "friction") for mu in frictions]
+            with ProcessPoolExecutor(max_workers=min(jobs, len(cfgs))) as pool:
+                results = list(pool.map(run_pour, cfgs))
+        else:
+            results = [run_pour(c, progress=progress) for c in cfgs]
+        out = []
+        for c, res in zip(cfgs, results):
+            row = {"mu": c.mu, "mu_r": c.mu_r, "stage": stage,
+                   "angle_eq4_deg": res.angle_eq4_deg, "angle_slope_deg": res.angle_slope_deg,
+                   "heap_height_mm": 1e3 * res.heap_height_m, "n_on_disc": res.n_on_disc,
+                   "wall_s": res.wall_s, "steps": res.steps}
+            rows.append(row)
+            out.append(row)
+            if progress:
+                progress(f"  mu = {c.mu:.3f}, mu_r = {c.mu_r:.3f}: Eq. 4 {res.angle_eq4_deg:.1f} deg, "
+                         f"slope {res.angle_slope_deg:.1f} deg, {res.wall_s:.0f} s")
+        return out
+
+    def pour(mu, mu_r, stage):
+        return stage_pours([(mu, mu_r)], stage)[0]
+
+    sliding = stage_pours([(mu, 0.0) for mu in frictions], "friction")
     a0 = [r["angle_eq4_deg"] for r in sliding]
     best = min(sliding, key=lambda r: abs(r["angle_eq4_deg"] - lab_angle_deg))
     mu_cal = interpolate_to(frictions, a0, lab_angle_deg)
@@ -460,7 +477,7 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
         cal = {"mu": mu_cal if mu_cal is not None else best["mu"], "mu_r": 0.0}
     else:
         mu_best = best["mu"]
-        roll = [pour(mu_best, mr, "rolling") for mr in rolling]
+        roll = stage_pours([(mu_best, mr) for mr in rolling], "rolling")
         xs = [0.0] + [r["mu_r"] for r in roll]
         ys = [best["angle_eq4_deg"]] + [r["angle_eq4_deg"] for r in roll]
         mr = interpolate_to(xs, ys, lab_angle_deg)
@@ -480,7 +497,7 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
         "error_deg": {"sliding_friction_only": before, "with_rolling_resistance": after,
                       "sliding_friction_only_mu": best["mu"]},
         "n_particles": base.n_particles,
-        "total_wall_s": float(sum(r["wall_s"] for r in rows)),
+        "total_pour_s": float(sum(r["wall_s"] for r in rows)),
     })
     return out
 
