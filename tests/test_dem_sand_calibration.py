@@ -42,6 +42,7 @@ def test_eq4_and_slope_on_a_hand_built_cone():
     assert m["heap_height_m"] == pytest.approx(h, abs=1e-3)
     assert m["angle_eq4_deg"] == pytest.approx(math.degrees(math.atan(h / R)), abs=1.0)
     assert slope_angle_deg(x, r, R, 4e-3) == pytest.approx(33.02, abs=0.5)
+    assert not m["reached_outlet"]
     # grains below the disc (run off) do not count
     x2 = np.vstack([x, [[0.0, 0.0, -0.01]]])
     assert heap_height(x2, np.append(r, 1e-3), R, 4e-3) == pytest.approx(m["heap_height_m"])
@@ -97,7 +98,8 @@ def test_calibrate_reports_sweep_and_errors(monkeypatch):
     def fake(cfg, progress=None):
         a = 9.0 + 10.0 * (cfg.mu - 0.4) + 110.0 * cfg.mu_r
         h = 0.04 * math.tan(math.radians(a))
-        return sc.PourResult(cfg, np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), h, a, a, 100, 0.1, 10, 1.0, 0.0)
+        return sc.PourResult(cfg, np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), h, a, a, 100, False,
+                             0.1, 10, 1.0, 0.0)
 
     monkeypatch.setattr(sc, "run_pour", fake)
     res = calibrate(PourConfig(), frictions=[0.4, 0.55, 0.7], rolling=[0.1, 0.2, 0.3])

@@ -155,6 +155,7 @@ class PourResult:
     angle_eq4_deg: float
     angle_slope_deg: float
     n_on_disc: int
+    reached_outlet: bool
     simulated_s: float
     steps: int
     wall_s: float
@@ -231,9 +232,15 @@ def slope_angle_deg(positions, radii, disc_radius_m: float, ring_m: float,
 
 
 def measure_heap(positions, radii, cfg: PourConfig) -> dict:
-    """Both angles of a settled heap (deg), the apex height (m) and the
-    number of grains on the disc."""
+    """Both angles of a settled heap (deg), the apex height (m), the number
+    of grains on the disc and whether the heap reached the funnel outlet.
+
+    Grains still in the funnel (centre above the outlet) are not heap: a
+    heap that grows up to the outlet chokes the flow, its angle is then
+    only a lower bound (``reached_outlet``)."""
     apex_r = cfg.apex_radius_m if cfg.apex_radius_m is not None else cfg.d_max_m
+    keep = np.asarray(positions)[:, 2] < cfg.drop_height_m
+    positions, radii = np.asarray(positions)[keep], np.asarray(radii)[keep]
     h = heap_height(positions, radii, cfg.disc_radius_m, apex_r)
     return {
         "heap_height_m": h,
@@ -241,6 +248,7 @@ def measure_heap(positions, radii, cfg: PourConfig) -> dict:
         "angle_slope_deg": slope_angle_deg(positions, radii, cfg.disc_radius_m, cfg.d_max_m,
                                            cfg.slope_range),
         "n_on_disc": int(heap_grains(positions, radii, cfg.disc_radius_m).sum()),
+        "reached_outlet": bool(h >= cfg.drop_height_m - cfg.d_max_m),
     }
 
 
@@ -391,7 +399,8 @@ def run_pour(cfg: PourConfig, progress: Callable[[str], None] | None = None) -> 
     return PourResult(config=cfg, positions=x, radii=r, velocities=np.array(sim.velocities),
                       heap_height_m=m["heap_height_m"],
                       angle_eq4_deg=m["angle_eq4_deg"], angle_slope_deg=m["angle_slope_deg"],
-                      n_on_disc=m["n_on_disc"], simulated_s=sim.time, steps=sim.step_count,
+                      n_on_disc=m["n_on_disc"], reached_outlet=m["reached_outlet"],
+                      simulated_s=sim.time, steps=sim.step_count,
                       wall_s=_time.perf_counter() - t0, max_speed_m_s=vmax)
 
 
@@ -445,9 +454,12 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
             for k, c in enumerate(cfgs):
                 progress(f"pour {len(rows) + k + 1}: mu = {c.mu:.3f}, mu_r = {c.mu_r:.3f} ({stage})")
         if jobs > 1 and len(cfgs) > 1:
+            import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 
-            with ProcessPoolExecutor(max_workers=min(jobs, len(cfgs))) as pool:
+            # spawn, not fork: numba's OpenMP runtime refuses to live on in a fork
+            with ProcessPoolExecutor(max_workers=min(jobs, len(cfgs)),
+                                     mp_context=multiprocessing.get_context("spawn")) as pool:
                 results = list(pool.map(run_pour, cfgs))
         else:
             results = [run_pour(c, progress=progress) for c in cfgs]
@@ -456,7 +468,7 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
             row = {"mu": c.mu, "mu_r": c.mu_r, "stage": stage,
                    "angle_eq4_deg": res.angle_eq4_deg, "angle_slope_deg": res.angle_slope_deg,
                    "heap_height_mm": 1e3 * res.heap_height_m, "n_on_disc": res.n_on_disc,
-                   "wall_s": res.wall_s, "steps": res.steps}
+                   "reached_outlet": res.reached_outlet, "wall_s": res.wall_s, "steps": res.steps}
             rows.append(row)
             out.append(row)
             if progress:
@@ -509,7 +521,8 @@ def format_table(result: dict) -> str:
     for r in result["sweep"]:
         lines.append(f"{r['mu']:6.3f} {r['mu_r']:6.3f} {r['angle_eq4_deg']:11.1f} "
                      f"{r['angle_slope_deg']:12.1f} {r['heap_height_mm']:7.1f} {r['n_on_disc']:8d} "
-                     f"{r['wall_s']:8.0f}  {r['stage']}")
+                     f"{r['wall_s']:8.0f}  {r['stage']}"
+                     + ("  (heap reached the outlet: a lower bound)" if r.get("reached_outlet") else ""))
     cal, err = result["calibrated"], result["error_deg"]
     lines.append(f"laboratory angle {result['lab_angle_deg']:.1f} deg (Table 3, H3 = 35 mm)")
     lines.append(f"sliding friction alone: best mu = {err['sliding_friction_only_mu']:.2f}, "
