@@ -39,7 +39,7 @@ def add_arguments(parser) -> None:
                              "(default: the paper's 0.4,0.45,...,0.7)")
     parser.add_argument("--rolling", default=",".join(f"{v:g}" for v in DEFAULT_ROLLING),
                         help="rolling friction coefficients swept at the best friction "
-                             "(default 0.1,0.2,0.3; empty string: none)")
+                             "(default 0.1,0.15,0.2; empty string: none)")
     parser.add_argument("--disc", type=float, default=1e3 * d.disc_diameter_m,
                         help=f"disc diameter D, mm (default {1e3 * d.disc_diameter_m:g})")
     parser.add_argument("--drop-height", type=float, default=1e3 * d.drop_height_m,

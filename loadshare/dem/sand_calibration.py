@@ -60,7 +60,8 @@ LAB_ANGLE_DEG = 33.0
 #: the paper's friction sweep (Section 4.2.1)
 PAPER_FRICTIONS = (0.40, 0.45, 0.50, 0.55, 0.60, 0.65, 0.70)
 #: rolling friction coefficients tried when sliding friction alone misses the angle
-DEFAULT_ROLLING = (0.1, 0.2, 0.3)
+#: (with dem_core's rolling spring 33 deg lies near mu_r = 0.13 at mu = 0.65)
+DEFAULT_ROLLING = (0.1, 0.15, 0.2)
 #: sphere-steps per second per thread of a pour on the development machine
 #: (a busy 2-core host); only used to announce the expected run time
 REFERENCE_SPHERE_STEPS_PER_S = 2.0e6
