@@ -17,6 +17,7 @@ DEM_COMMANDS = {
     "validate": ("loadshare.commands.dem_validate",
                  "the clump ballast bed under the measured rail-seat load against the "
                  "measurement, with the loop on the DEM"),
+    "calibrate-sand": ("loadshare.commands.dem_calibrate_sand", "angle of repose of enlarged sand: calibrates mu and mu_r"),
 }
 
 
