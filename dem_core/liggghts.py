@@ -141,12 +141,20 @@ def _box_stl(center, half) -> str:
 
 def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_steps: int = 50,
                sample_steps: int = 50, dump_steps: int | None = None, max_types: int = 12,
-               allow_local_damping: bool = False, skin: float | None = None) -> Path:
+               allow_local_damping: bool = False, skin: float | None = None,
+               probe_ids=None, presettle_s: float = 0.0) -> Path:
     """Write ``sim`` as a LIGGGHTS deck into ``directory`` (created).
 
     ``time_s`` simulated seconds after the current state, at time step ``dt``
     (s; default ``sim.dt`` or 0.3 x the critical step).  The particles are
-    dumped every ``dump_steps`` steps (default: at the start and the end).  Returns the deck
+    dumped every ``dump_steps`` steps (default: at the start and the end).
+    ``probe_ids`` (0-based sphere indices, e.g. the grains at an
+    accelerometer's depth) adds their mass-weighted mean vertical velocity
+    (m/s) as a last column of ``sleeper.txt``.  ``presettle_s`` (s) first
+    holds the sleeper's present force that long: a data file carries no
+    contact history (the shear springs start at zero), so the bed settles
+    again under the present load before the history starts; the run's clock
+    and the sleeper's reference position then start after it.  Returns the deck
     path.  Run it with ``liggghts -in in.dem`` (or under ``mpirun -np N``) in
     that folder.  Refuses (:class:`DemInputError`) what it cannot map.
     """
@@ -166,6 +174,7 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
     nsteps = int(math.ceil(time_s / dt))
     chunk_steps = max(1, int(chunk_steps))
     nchunks = int(math.ceil(nsteps / chunk_steps))
+    npre = int(math.ceil(max(0.0, float(presettle_s)) / (chunk_steps * dt)))
     notes = []
 
     types, classes, binned = _types(sim, max_types)
@@ -243,7 +252,8 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
              f"{x[k, 2]:.17g}" for k in range(len(r))]
     vels = [f"{k + 1} {v[k, 0]:.17g} {v[k, 1]:.17g} {v[k, 2]:.17g} 0 0 0" for k in range(len(r))]
     ghost_id = len(r) + 1
-    meta = {"format": "dem_core-liggghts-deck", "version": 1, "dt_s": dt, "steps": nchunks * chunk_steps,
+    meta = {"format": "dem_core-liggghts-deck", "version": 1, "dt_s": dt, "steps": (nchunks + npre) * chunk_steps,
+            "presettle_steps": npre * chunk_steps,
             "chunk_steps": chunk_steps, "sample_steps": int(sample_steps),
             "n_spheres": int(len(r)), "types": [{"type": k + 1, "material": sim.materials[m].name,
                                                  "radius_m": rad} for k, (m, rad) in enumerate(classes)],
@@ -265,7 +275,7 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
         write_bytes(out / MESH, _box_stl(centre, sleeper.half_extents).encode())
         # the force of chunk c acts over steps [c, c+1) * chunk_steps: its middle value
         tm = sim.time + (np.arange(nchunks) + 0.5) * chunk_steps * dt
-        force = sleeper.drive(tm)[:, 2]
+        force = np.r_[np.full(npre, sleeper.drive(np.array([sim.time]))[0, 2]), sleeper.drive(tm)[:, 2]]
         write_bytes(out / FORCE, ("\n".join(f"{f:.17g}" for f in force) + "\n").encode())
         meta.update({"sleeper": {"mass_kg": float(sleeper.mass), "z0_m": float(centre[2]),
                                  "include_weight": bool(sleeper.include_weight),
@@ -329,15 +339,22 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
                      f"{grav[1] / gnorm:.17g} {grav[2] / gnorm:.17g}")
         L += [f"variable zs equal {meta['sleeper']['z0_m']:.17g}+z[{ghost_id}]-"
               f"{meta['sleeper']['ghost_z0_m']:.17g}",
-              f"variable ts equal {sim.time:.17g}+step*{dt:.17g}",
-              f"fix log all print {int(sample_steps)} \"${{ts}} ${{zs}} ${{vg}} ${{fc}}\" "
-              f"file {SLEEPER_LOG} screen no title \"# t_s z_m vz_m_s fz_N\""]
+              f"variable ts equal {sim.time:.17g}+(step-{npre * chunk_steps})*{dt:.17g}",
+              ]
+        cols, title = "${ts} ${zs} ${vg} ${fc}", "# t_s z_m vz_m_s fz_N"
+        if probe_ids is not None and len(probe_ids):
+            ids = " ".join(str(int(k) + 1) for k in np.asarray(probe_ids).ravel())
+            L += [f"group probe id {ids}", "variable vp equal vcm(probe,z)"]
+            cols, title = cols + " ${vp}", title + " vz_probe_m_s"
+            meta["sleeper"]["probe_ids"] = [int(k) for k in np.asarray(probe_ids).ravel()]
+        L.append(f"fix log all print {int(sample_steps)} \"{cols}\" file {SLEEPER_LOG} "
+                 f"screen no title \"{title}\"")
     L.append("fix integr all nve/sphere")
-    every = int(dump_steps) if dump_steps else nchunks * chunk_steps
+    every = int(dump_steps) if dump_steps else (nchunks + npre) * chunk_steps
     if every > 0:
         L += [f"dump parts bed custom {every} particles_*.dump id type x y z vx vy vz radius",
               "dump_modify parts sort id"]
-    L += ["thermo_style custom step atoms ke", f"thermo {max(1, nchunks * chunk_steps // 20)}"]
+    L += ["thermo_style custom step atoms ke", f"thermo {max(1, (nchunks + npre) * chunk_steps // 20)}"]
     if sleeper is not None:
         L += ["label chunk", f"run {chunk_steps} pre no post no", "next F", "jump SELF chunk"]
         L.insert(L.index("label chunk"), "run 0")
@@ -361,8 +378,10 @@ def read_run(directory) -> dict:
     """What a deck written by :func:`write_deck` left in ``directory``.
 
     Returns ``sleeper``: arrays ``time_s``, ``z_m`` (centre), ``vz_m_s``,
-    ``contact_force_N`` (particles on the sleeper, +z up), and
-    ``displacement_m`` (centre minus its start, +z up); ``frames``: per
+    ``contact_force_N`` (particles on the sleeper, +z up),
+    ``displacement_m`` (centre minus its start, or minus its place after
+    the presettling, +z up) and, with probes,
+    ``probe_vz_m_s``; ``frames``: per
     particle dump (sorted by step) ``step``, ``time_s``, ``id``,
     ``positions`` (n, 3), ``velocities`` (n, 3), ``radii``; ``meta``.
     """
@@ -380,9 +399,14 @@ def read_run(directory) -> dict:
         if vals.size == 0:
             raise DemInputError(f"{log}: empty, the run stopped before its first sample",
                                 key="deck")
+        vals = vals[vals[:, 0] >= meta["start_time_s"] - 0.5 * meta["dt_s"]]  # after the presettling
+        if not len(vals):
+            raise DemInputError(f"{log}: the run stopped before the load history", key="deck")
+        z_ref = vals[0, 1] if meta.get("presettle_steps") else meta["sleeper"]["z0_m"]
         res["sleeper"] = {"time_s": vals[:, 0], "z_m": vals[:, 1], "vz_m_s": vals[:, 2],
-                          "contact_force_N": vals[:, 3],
-                          "displacement_m": vals[:, 1] - meta["sleeper"]["z0_m"]}
+                          "contact_force_N": vals[:, 3], "displacement_m": vals[:, 1] - z_ref}
+        if vals.shape[1] > 4:
+            res["sleeper"]["probe_vz_m_s"] = vals[:, 4]
     dumps = sorted(d.glob("particles_*.dump"), key=lambda p: int(re.findall(r"\d+", p.stem)[-1]))
     for p in dumps:
         step, cols = _read_dump_frames(p)

@@ -225,3 +225,24 @@ def test_dem_command_end_to_end(tmp_path, capsys):
     con.close()
     assert main(["dem", "run", str(tmp_path / "missing.nc"), "--sleeper", "4", "--passage", "P1",
                  "-o", str(out)]) == 2
+
+    # the same bed, walls, laws and load on LIGGGHTS, read back into the same comparison
+    from dem_core.liggghts import find_liggghts
+
+    deck = tmp_path / "deck"
+    assert main(["dem", "export-liggghts", str(out), "-o", str(deck)]) == 0
+    assert (deck / "in.dem").is_file() and (deck / "dem_measured.nc").is_file()
+    assert main(["dem", "export-liggghts", str(tmp_path), "-o", str(deck)]) == 2  # not a run
+    if find_liggghts() is None:
+        return
+    assert main(["dem", "export-liggghts", str(out), "-o", str(deck), "--run", "--np", "2"]) == 0
+    capsys.readouterr()
+    assert main(["dem", "import-liggghts", str(deck), "--json", "-"]) == 0
+    c2 = json.loads(capsys.readouterr().out)
+    eng = c2["engines"]
+    print("dem_core / LIGGGHTS:", eng)
+    # a few dozen grains that lose their shear springs on export (a data file has
+    # none) re-settle differently: the same response in size and sign, not to a per
+    # cent (the like-for-like comparison of the engines is test_dem_liggghts)
+    assert 0.5 < eng["liggghts_peak_displacement_mm"] / eng["dem_core_peak_displacement_mm"] < 2.0
+    assert c2["n_wheels"] == 1 and c2["peak_displacement_simulated_mm"] > 0

@@ -17,6 +17,10 @@ DEM_COMMANDS = {
     "validate": ("loadshare.commands.dem_validate",
                  "the clump ballast bed under the measured rail-seat load against the "
                  "measurement, with the loop on the DEM"),
+    "export-liggghts": ("loadshare.commands.dem_export_liggghts",
+                        "a dem run's bed, walls, laws and load history as a LIGGGHTS deck"),
+    "import-liggghts": ("loadshare.commands.dem_import_liggghts",
+                        "a LIGGGHTS run of an exported deck back into dem run's results and comparison"),
     "calibrate-sand": ("loadshare.commands.dem_calibrate_sand", "angle of repose of enlarged sand: calibrates mu and mu_r"),
 }
 

@@ -4,7 +4,8 @@ Drives the DEM ballast-bed slice (:mod:`loadshare.dem.sphere_slice`) by the
 measured rail-seat load of one sleeper during one passage and compares the
 simulated sleeper displacement and ballast acceleration with the measured
 ones.  Writes ``OUTDIR/dem_result.nc`` (simulated histories),
-``OUTDIR/dem_measured.nc``, ``OUTDIR/dem_contacts.nc`` (contacts and
+``OUTDIR/dem_measured.nc``, ``OUTDIR/dem_scenario.npz`` (the bed at the load
+start with its set-up), ``OUTDIR/dem_contacts.nc`` (contacts and
 positions at the load start, the peak load and the end), ``OUTDIR/vtk/*.pvd`` (ParaView series),
 ``OUTDIR/dem_comparison.png`` and ``OUTDIR/dem_comparison.json``, and
 prints the comparison.
@@ -91,8 +92,12 @@ def run(args) -> int:
 
     # the contact network at the peak load and at the end, for the Section 4.3 analyses
     snaps = ContactSnapshots({"peak": float(t[m][np.argmax(p[m])] - t[m][0])})
+    from dem_core.scenario import Hooks, ScenarioRecorder
+
+    # the bed at the load start with its set-up, for another engine (dem export-liggghts)
+    scenario = ScenarioRecorder(out / "dem_scenario.npz", float(t[m][-1] - t[m][0]))
     try:
-        sim = simulate_ballast_bed(t[m], p[m], cfg, snapshots=snaps)
+        sim = simulate_ballast_bed(t[m], p[m], cfg, snapshots=Hooks(snaps, scenario))
     finally:
         if cfg.progress:
             cfg.progress.close()
