@@ -49,10 +49,10 @@ def open_campaign(path, chunks=None, *, indexes=True, time_index=True) -> xr.Dat
         raise CampaignFileError(f"{path}: not a netCDF4 campaign file")
     try:
         lazy_time = indexes and not time_index and _CAN_SKIP_INDEXES
-        if not time_index:
-            # windows are read in time order, so a variable needs room for about one
-            # chunk; the library's default (16 MiB per variable) would make memory grow
-            # with the number of channels times the chunks a window spans
+        if not time_index or not indexes:
+            # windows (and validation's slices) are read in time order, so a variable needs
+            # room for about one chunk; the library's default (64 MiB per variable in
+            # netCDF-C 4.10) would hold a whole time coordinate, growing with the campaign
             import netCDF4
 
             netCDF4.set_chunk_cache(WINDOW_CHUNK_CACHE, 37, 1.0)

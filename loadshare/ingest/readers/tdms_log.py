@@ -1,6 +1,7 @@
 """NI TDMS logs (as a cDAQ logger writes them), read with npTDMS's
 streaming access: only the metadata is read at open, data channel by
-channel in slices.
+channel in slices, each read from the file's own bytes for the slice
+(:mod:`.tdms_runs`), so memory follows the slice, not the log.
 
 Each channel carries ``wf_increment`` (step, s), ``wf_start_offset`` (s since
 ``campaign.start_time``, default 0) and optionally ``unit_string``.
@@ -14,6 +15,7 @@ import numpy as np
 from nptdms import TdmsFile
 
 from loadshare.errors import InputError
+from loadshare.ingest.readers import tdms_runs
 from loadshare.ingest.readers.base import Block, LogFile, LogPart, scaled
 
 NAME = "TDMS"
@@ -108,14 +110,16 @@ def iter_blocks(part: LogPart, channels, on_bytes=None, scale=None):
     log = part.log
     step = log.private["block_rows"]
     bytes_per_row = log.size_bytes / max(1, sum(p.n * len(p.channels) for p in log.parts))
-    with _open(log.path) as f:
+    with _open(log.path) as f, open(log.path, "rb") as fh:
         objs = [f[log.private["where"][c][0]][c] for c in channels]
+        # npTDMS's own slicing reads whole TDMS chunks: kept only where the runs are not known
+        readers = [tdms_runs.sample_reader(f, obj, fh) for obj in objs]
         for a in range(0, part.n, step):
             b = min(part.n, a + step)
             values = {}
-            for c, obj in zip(channels, objs):
+            for c, obj, rd in zip(channels, objs, readers):
                 try:
-                    values[c] = np.asarray(obj[a:b], dtype=np.float64)
+                    values[c] = np.asarray(obj[a:b], dtype=np.float64) if rd is None else rd.read(a, b)
                 except Exception as exc:
                     raise InputError(f"corrupt TDMS data ({type(exc).__name__}: {exc})", file=log.path,
                                      channel=c) from None
