@@ -5,9 +5,11 @@ compiled, every library mapped) and takes its peak address space as the
 baseline; it then limits its address space (``RLIMIT_AS``) to the baseline
 plus a margin several times smaller than the long campaign, ingests and
 shares the long one (the same trains, with quiet continuous logging between
-them), shows that the limit bites (the signals read whole do not fit), lifts the
-limit and computes the ratios again the way a small campaign is read (the
-whole time coordinate in memory): they must be equal.
+them; twice the short one's length), checks that its peak resident memory
+(``VmHWM``) exceeds the short one's by less than the margin, shows that the
+limit bites (the signals read whole do not fit), lifts the limit and
+computes the ratios again the way a small campaign is read (the whole time
+coordinate in memory): they must be equal.
 """
 from __future__ import annotations
 
@@ -20,7 +22,9 @@ from pathlib import Path
 
 import pytest
 
-MARGIN = 64 << 20  # bytes of address space above the baseline
+# bytes of address space above the baseline: a long campaign needs about 12 MiB more than the
+# short one (a few chunks and windows that a short campaign does not fill), its signals ~7x this
+MARGIN = 24 << 20
 
 CHILD = textwrap.dedent('''
     import json, resource, sys
@@ -38,10 +42,13 @@ CHILD = textwrap.dedent('''
     small, big, work, margin = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
     cfg = ShareConfig(n_boot=20)
 
-    def vm_peak():
+    def status(key):
         for line in open("/proc/self/status"):
-            if line.startswith("VmPeak:"):
+            if line.startswith(key + ":"):
                 return int(line.split()[1]) * 1024
+
+    def vm_peak():
+        return status("VmPeak")
 
     def ratios(res):
         return {"single": res["single"]["ratio_pct"], "single_ci": res["single"]["ci95_pct"],
@@ -55,9 +62,11 @@ CHILD = textwrap.dedent('''
 
     ingest_share(small, work / "small.nc")
     base = vm_peak()
+    hwm_small = status("VmHWM")
     soft, hard = resource.getrlimit(resource.RLIMIT_AS)
     resource.setrlimit(resource.RLIMIT_AS, (base + margin, hard))
     limited = ingest_share(big, work / "big.nc")
+    hwm_big = status("VmHWM")
     streams = list(data_schema.streams(data_schema.open_campaign(work / "big.nc", time_index=False)))
     try:
         held = [xr.open_dataset(work / "big.nc", group="signals/" + s).load() for s in streams]
@@ -68,7 +77,7 @@ CHILD = textwrap.dedent('''
     tree = data_schema.open_campaign(work / "big.nc")
     reference = ratios(compute_sharing(tree, cfg).to_json())
     print(json.dumps({"base": base, "limited": limited, "reference": reference, "whole_fits": whole_fits,
-                      "nc_bytes": (work / "big.nc").stat().st_size}))
+                      "hwm_small": hwm_small, "hwm_big": hwm_big, "nc_bytes": (work / "big.nc").stat().st_size}))
 ''')
 
 
@@ -85,9 +94,11 @@ def _campaign(folder: Path, interval_s: float):
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS and /proc/self/status are Linux's")
 def test_ingest_and_share_under_a_memory_limit(tmp_path):
-    _campaign(tmp_path / "short", 45.0)  # streams longer than one read slice, as the long one
+    # streams of several read slices and chunks, as the long one: every buffer bounded by the
+    # slice or the chunk is full in the baseline, so the margin is left for what grows with length
+    _campaign(tmp_path / "short", 135.0)
     raw_bytes = _campaign(tmp_path / "long", 270.0)
-    assert raw_bytes > 3 * MARGIN
+    assert raw_bytes > 8 * MARGIN
     env = dict(os.environ, MALLOC_ARENA_MAX="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                MKL_NUM_THREADS="1", NUMBA_NUM_THREADS="1",
                PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1]), os.environ.get("PYTHONPATH", "")]))
@@ -97,4 +108,6 @@ def test_ingest_and_share_under_a_memory_limit(tmp_path):
     out = json.loads(run.stdout.strip().splitlines()[-1])
     assert not out["whole_fits"], "the memory limit does not bite: the test proves nothing"
     assert out["limited"] == out["reference"]
-    assert out["nc_bytes"] > 2 * MARGIN  # float32 in the file, the loggers' doubles in the raw logs
+    assert out["nc_bytes"] > 6 * MARGIN  # float32 in the file, the loggers' doubles in the raw logs
+    # resident memory too: the long campaign's peak is the short one's, within the margin
+    assert out["hwm_big"] - out["hwm_small"] < MARGIN, (out["hwm_small"] >> 20, out["hwm_big"] >> 20)

@@ -63,3 +63,25 @@ def test_scaled_channel_is_left_to_nptdms(tmp_path):
         assert tdms_runs.sample_reader(f, f["g"]["s"], fh) is None
     block = next(read_log(path).parts[0].blocks())
     assert np.array_equal(block.values["s"], 2.0 * np.arange(10.0) + 1.0)
+
+
+def test_memory_of_a_block_follows_the_block_not_the_channel(tmp_path):
+    """A log written as one segment: npTDMS's slicing would hold a whole
+    channel in float64 (16 MB here) for each block of 2**16 rows (0.5 MB)."""
+    import tracemalloc
+
+    n = 1 << 21
+    path = tmp_path / "one_segment.tdms"
+    props = {"wf_increment": 1e-3}
+    with TdmsWriter(path) as w:
+        w.write_segment([GroupObject("g")] + [ChannelObject("g", c, np.full(n, k, dtype=np.float64), properties=props)
+                                              for k, c in enumerate(["x", "y"])])
+    part = read_log(path, block_rows=1 << 16).parts[0]
+    tracemalloc.start()
+    try:
+        rows = sum(b.values["y"].size for b in part.blocks())
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert rows == n
+    assert peak < 8 * (1 << 16) * 8  # a few blocks' worth, far below one channel (n * 8 bytes)
