@@ -16,8 +16,11 @@ def signal(tree: xr.DataTree, channel: str) -> xr.DataArray:
         raise KeyError(f"no channel {channel!r} in /sensors (known: {', '.join(names)})")
     stream = str(sensors["stream"].values[names.index(channel)])
     # a stream's scalar coordinates (every channel's place) would all ride along
-    # with any one channel; its place is in /sensors and in the attributes
-    return tree[f"{SIGNALS}/{stream}"].ds[channel].reset_coords(drop=True)
+    # with any one channel; its place is in /sensors and in the attributes.  Only
+    # those go: ``time`` stays even where it has no index (reset_coords would drop
+    # an unindexed time and leave sample numbers in its place)
+    da = tree[f"{SIGNALS}/{stream}"].ds[channel]
+    return da.drop_vars([c for c in da.coords if c not in da.dims])
 
 
 def sensors_frame(tree: xr.DataTree) -> pd.DataFrame:

@@ -172,3 +172,15 @@ def test_quality_without_a_file_column_is_still_valid():
     q = data_schema.quality_dataset([dict(channel="SDL1", kind="dead", detail="flat")]).drop_vars("file")
     tree["quality"] = xr.DataTree(q)
     assert data_schema.validate(tree) == []
+
+
+def test_signal_keeps_its_time_without_a_time_index(tmp_path):
+    """A campaign opened for window-by-window reading keeps each signal's
+    seconds: only the per-channel scalar coordinates are dropped."""
+    out = tmp_path / "c.nc"
+    data_schema.save_campaign(_tree(), out)
+    full = data_schema.signal(data_schema.open_campaign(out), "SDL1")
+    lazy = data_schema.signal(data_schema.open_campaign(out, time_index=False), "SDL1")
+    np.testing.assert_array_equal(lazy["time"].values, np.arange(1000) / 2000.0)
+    np.testing.assert_array_equal(lazy["time"].values, full["time"].values)
+    assert set(lazy.coords) == {"time"}
