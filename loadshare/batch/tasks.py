@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import threading
 import time
 import traceback
 import warnings
@@ -128,18 +129,24 @@ def run_campaign(source, out_dir, name: str, settings: BatchSettings, fp: str | 
     return result
 
 
+#: HDF5 (under netCDF4) is not thread-safe: campaigns that share a process (a
+#: cluster of threaded workers) run one at a time; worker processes each have their own
+_HDF5 = threading.Lock()
+
+
 def campaign_task(source, out_dir, name: str, settings: BatchSettings) -> dict:
     """The task of one campaign: its previous result when done with unchanged inputs
     and settings (``skipped = True``), else :func:`run_campaign`."""
-    try:
-        fp = fingerprint(source, settings)
-    except OSError:
-        fp = None  # unreadable input: run_campaign records the error
-    if fp is not None and is_done(out_dir, fp):
-        prev = previous_result(out_dir)
-        prev["skipped"] = True
-        return prev
-    return run_campaign(source, out_dir, name, settings, fp)
+    with _HDF5:
+        try:
+            fp = fingerprint(source, settings)
+        except OSError:
+            fp = None  # unreadable input: run_campaign records the error
+        if fp is not None and is_done(out_dir, fp):
+            prev = previous_result(out_dir)
+            prev["skipped"] = True
+            return prev
+        return run_campaign(source, out_dir, name, settings, fp)
 
 
 def _analyse(source: Path, out_dir: Path, st: BatchSettings) -> dict:
