@@ -21,8 +21,10 @@ def cluster():
 
     from distributed import LocalCluster
 
-    # threads, not processes: a worker process would import and compile everything again
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, silence_logs=logging.ERROR,
+    # worker processes, as the command's own cluster: HDF5 (under netCDF4) is not
+    # thread-safe, and threaded workers in the test process left its state corrupted
+    # for the tests after them
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, silence_logs=logging.ERROR,
                       dashboard_address=None) as c:
         yield c
 
