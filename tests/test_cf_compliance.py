@@ -5,6 +5,8 @@ only) with the campaign's global attributes, and the IOOS compliance checker
 (cf:1.10) must find no error in it; warnings are allowed.  The checker reads
 the CF standard-name table it ships, so no network is needed.
 """
+import shutil
+
 import netCDF4
 import numpy as np
 import pytest
@@ -71,7 +73,11 @@ def _check(path):
 
 @pytest.fixture(scope="module")
 def split(tmp_path_factory):
-    nc = campaign("clean")[0]  # ingested from raw logs, passages found: every group a writer makes
+    shared = campaign("clean")[0]  # ingested from raw logs, passages found: every group a writer makes
+    # a copy: the same HDF5 file opened here through netCDF4 and elsewhere through
+    # xarray's cached handles would share one file id, and closing ours broke theirs
+    nc = tmp_path_factory.mktemp("campaign") / "clean.nc"
+    shutil.copyfile(shared, nc)
     return nc, _split(nc, tmp_path_factory.mktemp("groups"))
 
 
