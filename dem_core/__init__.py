@@ -2,10 +2,12 @@
 
 Spheres and rigid multi-sphere clumps (e.g. 34-ball ballast stones) between
 walls and a loading sleeper, with the linear spring-dashpot-slider contact of
-the reference paper (Section 4, Eqs. 5-14) and its energy bookkeeping
-(Eqs. 15-23).  Small interchangeable pieces (materials and contact laws,
-wall shapes, the sleeper drive, fixes) around one compiled step loop
-(numba, ``cache=True``), in the spirit of LAMMPS/LIGGGHTS.
+the reference paper (Section 4, Eqs. 5-14), and the
+paper's energy bookkeeping (Eqs. 15-23).  Small interchangeable pieces
+(materials and contact sub-models, wall shapes, the sleeper drive, fixes)
+around one compiled step loop (numba, ``cache=True``; the cache is dropped
+once whenever any dem_core source changed, since kernels are inlined across
+files), in the spirit of LAMMPS/LIGGGHTS.
 
 Units: SI throughout - m, s, kg, N, Pa, J, rad.
 
@@ -33,7 +35,13 @@ Quick start
 
 Model
 -----
-Contact (between spheres, or a sphere and a boundary; Eqs. 5-12)::
+Contact laws (:mod:`dem_core.laws`) are stored per material pair (walls
+have materials too) and made of four sub-models, each chosen by an integer
+code in the pair's row of the law table: normal, tangential, damping and
+rolling.  Each declares its coefficients (names, units, mixing rule) and its
+contact-history slots; the compiled loop dispatches on the codes.  Laws:
+
+``"linear"`` (default, :class:`ContactLaw`), the paper's Eqs. 5-14::
 
     F = F_n n + F_s                                       (Eqs. 5-7)
     F_n = k_n delta + 2 beta_n sqrt(m_c k_n) d(delta)/dt   (Eqs. 8, 11)
@@ -46,12 +54,18 @@ the new tangent plane, magnitude kept).  ``m_c = m_A m_B/(m_A + m_B)`` (clump
 mass for clump members; ``m_A`` against walls).  Stiffness either given or
 from an effective modulus (Eqs. 13-14): ``k_n = pi r^2 E_c / (R_A + R_B)``,
 ``r = min(R_A, R_B)``, ``k_s = k_n / k*`` (walls: ``k_n = pi R E_c``).
+The normal restitution of the linear dashpot is
+``e = exp(-beta pi / sqrt(1 - beta^2))`` and the contact lasts
+``t_c = pi / (omega_n sqrt(1 - beta^2))``, ``omega_n = sqrt(k_n/m_c)``.
+
 Optional rolling resistance: elastic-plastic rolling spring
-``k_r = k_s R_eff^2`` limited to ``mu_r R_eff F_n``.  The normal restitution
-of the linear dashpot is ``e = exp(-beta pi / sqrt(1 - beta^2))`` and the
-contact lasts ``t_c = pi / (omega_n sqrt(1 - beta^2))``,
-``omega_n = sqrt(k_n/m_c)``.  Laws are stored per material pair
-(``Simulation.set_contact(a, b, ...)``; walls have materials too).
+``k_r = k_s R_eff^2`` limited to ``mu_r R_eff F_n``.
+
+A pair of different materials that is not set explicitly takes the default
+mixing rule from the two like-pair laws (same sub-models required):
+stiffnesses and moduli as springs in series (harmonic mean, exact for
+Hertz's ``E*`` and ``G*``), geometric means of friction coefficients and of
+restitution coefficients.  ``sim.contact_law(a, b)`` shows a pair's law.
 
 Local (non-viscous) damping as in PFC: ``F_d = -alpha |F| sign(v)`` per
 component, on forces and torques of free spheres and clumps.
@@ -64,7 +78,8 @@ inertia come from the union of the spheres (exact sums without overlaps,
 voxel integration otherwise).
 
 Time step: ``Simulation.critical_timestep()`` =
-``min_i min(sqrt(m_i/k_n), sqrt(I_i/(k_s R_i^2)))`` (one contact spring);
+``min_i min(sqrt(m_i/k_n), sqrt(I_i/(k_s R_i^2)))`` (one contact spring;
+overlap-dependent stiffnesses at an overlap of 1 % of ``R_eff``);
 ``run(dt=None)`` uses ``0.3`` of it (the paper's reduction factor).  Dense
 packings have several contacts per particle and shear dashpots act on the
 small rotational inertia: keep ``beta_s`` small there or lower ``safety``.
@@ -91,7 +106,8 @@ Energy (Eqs. 15-23, :class:`dem_core.energy.EnergyTracker`)::
 
 boundary work ``W`` (walls and sleepers on particles, trapezoidal), kinetic
 (translation + rotation, Eqs. 18-19), gravitational potential, strain
-energy (Eq. 17, contacts with walls included), dashpot work (Eqs. 22-23),
+energy (Eq. 17, contacts with walls included; the normal sub-model's),
+dashpot work (Eqs. 22-23),
 local damping work, friction slip work (Eqs. 20-21: mean shear force times
 slip increment), rolling slip.  ``sim.energy.balance_error()`` reports the
 closure relative to the input work.
@@ -154,3 +170,8 @@ __all__ = [
     "ballast_stone_template", "clump_template", "cubic_lattice", "random_nonoverlapping", "damping_from_restitution",
     "restitution_from_damping", "stiffness_from_modulus", "union_mass_properties",
 ]
+
+# kernels are inlined across files: recompile whatever an edit made stale
+from ._numba_cache import drop_stale_caches as _drop_stale_caches  # noqa: E402
+
+_drop_stale_caches(__name__)

@@ -1,22 +1,40 @@
-"""Contact force kernels: linear spring-dashpot-slider (Eqs. 5-14).
+"""Contact force kernels: one contact law per material pair, made of four
+sub-models chosen by the codes in the law table (:mod:`dem_core.laws`).
 
 For a contact with overlap ``delta`` (m), unit normal ``n`` and relative
 velocity of the contact point ``v_rel`` (m/s, normal part ``v_n``,
-tangential part ``v_t``):
+tangential part ``v_t``), :func:`_contact` evaluates, in order:
 
-* normal force (Eqs. 8, 11): ``F_n = k_n delta + 2 beta_n sqrt(m_c k_n) v_n``,
-  applied in full (PFC's default dashpot mode: just before separation the
-  total can be slightly tensile; this is what gives the closed-form
-  restitution ``e = exp(-beta pi / sqrt(1 - beta^2))``); the friction and
-  rolling limits use ``max(F_n, 0)``;
-* shear spring (Eq. 9), kept as contact history: each step the stored force
-  is first rotated with the contact frame (projected onto the new tangent
-  plane, magnitude kept), then incremented, ``F_s <- F_s - k_s v_t dt``;
-* shear dashpot (Eq. 12): ``F_s^d = -2 beta_s sqrt(m_c k_s) v_t``;
+* the normal sub-model: elastic force ``F_n^e`` (N) and tangent stiffness
+  ``k_n`` (N/m) (linear, Eq. 8: ``F_n^e = k_n delta``);
+* the tangential sub-model: shear stiffness ``k_s`` (N/m), friction
+  coefficient ``mu`` and whether its history holds the shear force or the
+  tangential displacement ``xi`` (force ``k_s xi``);
+* the damping sub-model: dashpot coefficients ``c_n``, ``c_s`` (N s/m)
+  (linear, Eqs. 11-12: ``c = 2 beta sqrt(m_c k)``);
+* the rolling sub-model: rolling stiffness ``k_r`` (N m/rad) and limit.
+
+and the parts all laws share:
+
+* normal force ``F_n = F_n^e + c_n v_n``, applied in full (PFC's default
+  dashpot mode: just before separation the total can be slightly tensile;
+  this is what gives the linear law's closed-form restitution
+  ``e = exp(-beta pi / sqrt(1 - beta^2))``); the friction and rolling
+  limits use ``max(F_n, 0)``;
+* shear spring (Eq. 9), kept as contact history: each step the stored
+  spring is first rotated with the contact frame (projected onto the new
+  tangent plane, magnitude kept) and, for a displacement, turned into a
+  force (times ``k_s`` of the step), then incremented,
+  ``F_s <- F_s - k_s v_t dt``, and stored back the same way;
+* shear dashpot (Eq. 12): ``F_s^d = -c_s v_t``;
 * Coulomb slip (Eq. 10): if ``|F_s| > mu F_n`` the spring is scaled back to
   ``mu F_n`` and the shear dashpot is off (sliding);
-* rolling resistance (optional, elastic-plastic spring): moment
-  ``M_r <- M_r - k_r w_roll dt`` limited to ``mu_r R_eff F_n``.
+* rolling resistance (when ``k_r > 0``): moment ``M_r <- M_r - k_r w_roll
+  dt`` limited to ``mu_r R_eff F_n``, the same spring-slider.
+
+History per contact (``NHIST`` slots, :mod:`dem_core.laws`): shear spring
+(3) from ``HIST_SHEAR`` and whatever the tangential sub-model keeps after
+it, rolling moment (3, N m) from ``HIST_ROLL``.
 
 Energy bookkeeping per step (Eqs. 20-23), accumulated per sphere
 ``e_acc[i, :]`` = (dashpot, friction, rolling, local damping), in J:
@@ -29,60 +47,56 @@ Energy bookkeeping per step (Eqs. 20-23), accumulated per sphere
   trapezoidal work of the spring this closes the balance exactly;
 * rolling: the same for the rolling spring.
 
-The normal spring force ``k_n delta`` is stored per contact so that the
-strain energy of Eq. 17 can be computed at any time.
+The elastic normal force ``F_n^e`` is stored per contact so that the strain
+energy of Eq. 17 can be computed at any time.
 """
 from __future__ import annotations
 
 import math
 
 import numba as nb
+import numpy as np
 
 from .geometry import PLANE, closest_point
-from .materials import (LAW_BETA_N, LAW_BETA_S, LAW_EC, LAW_KN, LAW_KR_FACTOR, LAW_KS,
-                        LAW_KSTAR, LAW_MODE, LAW_MU, LAW_MU_R)
+from .laws import (HIST_NORMAL, HIST_ROLL, HIST_SHEAR, NHIST, damping_coefficients, normal_force,
+                   rolling_stiffness, tangential_stiffness)
+from .materials import LAW_DAMPING, LAW_NORMAL, LAW_ROLLING, LAW_TANGENTIAL
 
 # floating-point contraction (fused multiply-add) and reciprocal tricks only:
 # no reassociation of sums, so summation order (and thread independence) holds
 _FAST = {"contract", "arcp", "nsz"}
 
 E_DASHPOT, E_FRICTION, E_ROLLING, E_LOCAL = 0, 1, 2, 3
-NHIST = 6
+# overlap, as a fraction of R_eff, at which critical_timestep evaluates
+# overlap-dependent stiffnesses (Hertz: ~1 % is a firm impact)
+TIMESTEP_OVERLAP = 0.01
+
+
+@nb.njit(cache=True)
+def contact_stiffness(table, a, b, ra, rb, overlap):
+    """(kn, ks) arrays in N/m of the law between materials a and b for radii
+    ``ra[k]``, ``rb[k]`` (0: wall) at overlap ``overlap * R_eff`` (m), as for
+    the first step of a contact."""
+    kn = np.empty(len(ra))
+    ks = np.empty(len(ra))
+    hist = np.zeros((1, NHIST))
+    for k in range(len(ra)):
+        reff = ra[k] if rb[k] <= 0.0 else ra[k] * rb[k] / (ra[k] + rb[k])
+        delta = overlap * reff
+        fns, kn[k] = normal_force(table[a, b, LAW_NORMAL], table, a, b, ra[k], rb[k], reff,
+                                  delta, hist, 0, HIST_NORMAL)
+        ks[k], mu, xi = tangential_stiffness(table[a, b, LAW_TANGENTIAL], table, a, b,
+                                                reff, delta, kn[k], hist, 0, HIST_SHEAR)
+    return kn, ks
 
 
 @nb.njit(cache=True, inline="always")
-def stiffness(table, a, b, ra, rb):
-    """(kn, ks) of the law between materials a and b for radii ra, rb (rb=0:
-    wall), Eqs. 13-14 when the law is given by a modulus."""
-    if table[a, b, LAW_MODE] == 1.0:
-        rmin = ra if rb <= 0.0 else min(ra, rb)
-        kn = math.pi * rmin * rmin * table[a, b, LAW_EC] / (ra + rb)
-        return kn, kn / table[a, b, LAW_KSTAR]
-    return table[a, b, LAW_KN], table[a, b, LAW_KS]
-
-
-@nb.njit(cache=True, inline="always")
-def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
-             wr0, wr1, wr2, reff, hist, hrow, dt, eacc, ie):
-    """Force (on the body the normal points towards) and rolling moment of one
-    contact.  ``n`` points from the other body to this one, ``v_r`` is this
-    body's contact-point velocity relative to the other's, ``w_r`` the
-    relative angular velocity.  Returns (F0, F1, F2, M0, M1, M2, kn*delta)."""
-    kn, ks = stiffness(table, a, b, ra, rb)
-    mu = table[a, b, LAW_MU]
-    # approach speed: positive when the bodies close in
-    vn = -(vr0 * n0 + vr1 * n1 + vr2 * n2)
-    vt0 = vr0 + vn * n0
-    vt1 = vr1 + vn * n1
-    vt2 = vr2 + vn * n2
-    fns = kn * delta
-    # full dashpot force (PFC's default mode): the total may turn slightly
-    # tensile just before separation, which gives the closed-form restitution
-    fn = fns + 2.0 * table[a, b, LAW_BETA_N] * math.sqrt(mc * kn) * vn
-    # shear spring: rotate with the contact frame, then increment (Eq. 9)
-    s0 = hist[hrow, 0]
-    s1 = hist[hrow, 1]
-    s2 = hist[hrow, 2]
+def _rotated(hist, hrow, c, n0, n1, n2):
+    """The spring stored in ``hist[hrow, c:c+3]`` projected onto the tangent
+    plane of ``n``, its magnitude kept."""
+    s0 = hist[hrow, c]
+    s1 = hist[hrow, c + 1]
+    s2 = hist[hrow, c + 2]
     old2 = s0 * s0 + s1 * s1 + s2 * s2
     if old2 > 0.0:
         sn = s0 * n0 + s1 * n1 + s2 * n2
@@ -95,6 +109,49 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
             s0 *= f
             s1 *= f
             s2 *= f
+    return s0, s1, s2
+
+
+@nb.njit(cache=True, inline="always")
+def _slip(s0, s1, s2, o0, o1, o2, lim, k):
+    """Coulomb cut of a trial spring ``s`` (started the step at ``o``, stiffness
+    ``k``) to magnitude ``lim``: returns the spring, whether it slipped and
+    the slip work (Eq. 21: mean force times slip increment)."""
+    ss = s0 * s0 + s1 * s1 + s2 * s2
+    if ss > lim * lim:
+        f = lim / math.sqrt(ss)
+        g = 1.0 - f
+        e = ((o0 + f * s0) * s0 + (o1 + f * s1) * s1 + (o2 + f * s2) * s2) * g / (2.0 * k)
+        return f * s0, f * s1, f * s2, True, e
+    return s0, s1, s2, False, 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
+             wr0, wr1, wr2, reff, hist, hrow, dt, eacc, ie):
+    """Force (on the body the normal points towards) and rolling moment of one
+    contact.  ``n`` points from the other body to this one, ``v_r`` is this
+    body's contact-point velocity relative to the other's, ``w_r`` the
+    relative angular velocity.  Returns (F0, F1, F2, M0, M1, M2, F_n^e)."""
+    fns, kn = normal_force(table[a, b, LAW_NORMAL], table, a, b, ra, rb, reff, delta,
+                           hist, hrow, HIST_NORMAL)
+    ks, mu, xi = tangential_stiffness(table[a, b, LAW_TANGENTIAL], table, a, b, reff,
+                                         delta, kn, hist, hrow, HIST_SHEAR)
+    cn, cs = damping_coefficients(table[a, b, LAW_DAMPING], table, a, b, mc, kn, ks)
+    # approach speed: positive when the bodies close in
+    vn = -(vr0 * n0 + vr1 * n1 + vr2 * n2)
+    vt0 = vr0 + vn * n0
+    vt1 = vr1 + vn * n1
+    vt2 = vr2 + vn * n2
+    # full dashpot force (PFC's default mode): the total may turn slightly
+    # tensile just before separation, which gives the closed-form restitution
+    fn = fns + cn * vn
+    # shear spring: rotate with the contact frame, then increment (Eq. 9)
+    s0, s1, s2 = _rotated(hist, hrow, HIST_SHEAR, n0, n1, n2)
+    if xi:
+        s0 *= ks
+        s1 *= ks
+        s2 *= ks
     o0 = s0
     o1 = s1
     o2 = s2
@@ -102,76 +159,52 @@ def _contact(table, a, b, ra, rb, mc, delta, n0, n1, n2, vr0, vr1, vr2,
     s1 -= ks * vt1 * dt
     s2 -= ks * vt2 * dt
     lim = mu * fn if fn > 0.0 else 0.0
-    ss = s0 * s0 + s1 * s1 + s2 * s2
     vtt = vt0 * vt0 + vt1 * vt1 + vt2 * vt2
     edash = (fn - fns) * vn * dt
-    if ss > lim * lim:
-        # sliding: spring back to the Coulomb limit (Eq. 10), dashpot off
-        f = lim / math.sqrt(ss)
-        g = 1.0 - f
-        # Eq. 21: mean force (old + new)/2 times slip increment (trial - new)/ks
-        eacc[ie, E_FRICTION] += ((o0 + f * s0) * s0 + (o1 + f * s1) * s1
-                                 + (o2 + f * s2) * s2) * g / (2.0 * ks)
-        s0 *= f
-        s1 *= f
-        s2 *= f
+    s0, s1, s2, sliding, eslip = _slip(s0, s1, s2, o0, o1, o2, lim, ks)
+    if sliding:
+        # back to the Coulomb limit (Eq. 10), dashpot off
+        eacc[ie, E_FRICTION] += eslip
         d0 = 0.0
         d1 = 0.0
         d2 = 0.0
     else:
-        cs = 2.0 * table[a, b, LAW_BETA_S] * math.sqrt(mc * ks)
         d0 = -cs * vt0
         d1 = -cs * vt1
         d2 = -cs * vt2
         edash += cs * vtt * dt
     eacc[ie, E_DASHPOT] += edash
-    hist[hrow, 0] = s0
-    hist[hrow, 1] = s1
-    hist[hrow, 2] = s2
+    if xi:
+        hist[hrow, HIST_SHEAR] = s0 / ks
+        hist[hrow, HIST_SHEAR + 1] = s1 / ks
+        hist[hrow, HIST_SHEAR + 2] = s2 / ks
+    else:
+        hist[hrow, HIST_SHEAR] = s0
+        hist[hrow, HIST_SHEAR + 1] = s1
+        hist[hrow, HIST_SHEAR + 2] = s2
     m0 = 0.0
     m1 = 0.0
     m2 = 0.0
-    mur = table[a, b, LAW_MU_R]
-    if mur > 0.0:
-        kr = table[a, b, LAW_KR_FACTOR] * ks * reff * reff
+    kr, lim_r = rolling_stiffness(table[a, b, LAW_ROLLING], table, a, b, reff, ks)
+    if kr > 0.0:
         wn = wr0 * n0 + wr1 * n1 + wr2 * n2
         w0 = wr0 - wn * n0
         w1 = wr1 - wn * n1
         w2 = wr2 - wn * n2
-        m0 = hist[hrow, 3]
-        m1 = hist[hrow, 4]
-        m2 = hist[hrow, 5]
-        old2 = m0 * m0 + m1 * m1 + m2 * m2
-        if old2 > 0.0:
-            mn = m0 * n0 + m1 * n1 + m2 * n2
-            m0 -= mn * n0
-            m1 -= mn * n1
-            m2 -= mn * n2
-            new2 = m0 * m0 + m1 * m1 + m2 * m2
-            if new2 > 0.0:
-                f = math.sqrt(old2 / new2)
-                m0 *= f
-                m1 *= f
-                m2 *= f
+        m0, m1, m2 = _rotated(hist, hrow, HIST_ROLL, n0, n1, n2)
         o0 = m0
         o1 = m1
         o2 = m2
         m0 -= kr * w0 * dt
         m1 -= kr * w1 * dt
         m2 -= kr * w2 * dt
-        mlim = mur * reff * fn if fn > 0.0 else 0.0
-        mm = m0 * m0 + m1 * m1 + m2 * m2
-        if mm > mlim * mlim:
-            f = mlim / math.sqrt(mm)
-            g = 1.0 - f
-            eacc[ie, E_ROLLING] += ((o0 + f * m0) * m0 + (o1 + f * m1) * m1
-                                    + (o2 + f * m2) * m2) * g / (2.0 * kr)
-            m0 *= f
-            m1 *= f
-            m2 *= f
-        hist[hrow, 3] = m0
-        hist[hrow, 4] = m1
-        hist[hrow, 5] = m2
+        mlim = lim_r * fn if fn > 0.0 else 0.0
+        m0, m1, m2, rolled, eroll = _slip(m0, m1, m2, o0, o1, o2, mlim, kr)
+        if rolled:
+            eacc[ie, E_ROLLING] += eroll
+        hist[hrow, HIST_ROLL] = m0
+        hist[hrow, HIST_ROLL + 1] = m1
+        hist[hrow, HIST_ROLL + 2] = m2
     return (fn * n0 + s0 + d0, fn * n1 + s1 + d1, fn * n2 + s2 + d2, m0, m1, m2, fns)
 
 

@@ -11,7 +11,9 @@ Balance (Eq. 16, no breakage):
 * ``E_g`` - gravitational potential ``-sum m g . x`` (J);
 * ``E_s`` - elastic strain energy, Eq. 17:
   ``sum (F_n^2/k_n + |F_s|^2/k_s)/2`` over all contacts (particle-particle
-  and particle-wall), plus ``|M_r|^2/(2 k_r)`` of rolling springs;
+  and particle-wall) for the linear law (in general the normal sub-model's
+  stored energy, e.g. Hertz ``2/5 F_n delta``), plus ``|M_r|^2/(2 k_r)`` of
+  rolling springs;
 * ``E_d`` - damping: contact dashpots (Eqs. 22-23, ``F^d . delta_dot dt``)
   and local damping (``-F_d . v dt``);
 * ``E_f`` - friction: slip work (Eqs. 20-21), plus rolling-resistance slip.
@@ -25,8 +27,26 @@ import math
 import numba as nb
 import numpy as np
 
-from .contact import stiffness
-from .materials import LAW_KR_FACTOR, LAW_MU_R
+from .laws import HIST_ROLL, HIST_SHEAR, normal_energy, rolling_stiffness, tangential_stored
+from .materials import LAW_NORMAL, LAW_ROLLING, LAW_TANGENTIAL
+
+
+@nb.njit(cache=True, inline="always")
+def _contact_energy(table, a, b, ra, rb, reff, fns, hist, hrow):
+    """Eq. 17 for one contact: the normal sub-model's strain energy at the
+    stored elastic force, ``|F_s|^2 / (2 k_s)`` with the shear force of the
+    stored spring, and ``|M_r|^2 / (2 k_r)``."""
+    e, kn, delta = normal_energy(table[a, b, LAW_NORMAL], table, a, b, ra, rb, reff, fns)
+    xi, ks = tangential_stored(table[a, b, LAW_TANGENTIAL], table, a, b, reff, delta, kn,
+                                 hist, hrow, HIST_SHEAR)
+    if ks > 0.0:
+        h2 = hist[hrow, HIST_SHEAR] ** 2 + hist[hrow, HIST_SHEAR + 1] ** 2 + hist[hrow, HIST_SHEAR + 2] ** 2
+        e += 0.5 * h2 * ks if xi else 0.5 * h2 / ks
+        kr, lim = rolling_stiffness(table[a, b, LAW_ROLLING], table, a, b, reff, ks)
+        if kr > 0.0:
+            e += 0.5 * (hist[hrow, HIST_ROLL] ** 2 + hist[hrow, HIST_ROLL + 1] ** 2
+                        + hist[hrow, HIST_ROLL + 2] ** 2) / kr
+    return e
 
 
 @nb.njit(cache=True)
@@ -39,22 +59,12 @@ def strain_energy(r, mat, table, nb_start, nb_j, hist, pfn, bmat, whist, wfn):
             if pfn[k] == 0.0:
                 continue
             j = nb_j[k]
-            kn, ks = stiffness(table, mat[i], mat[j], r[i], r[j])
-            e += 0.5 * pfn[k] * pfn[k] / kn
-            e += 0.5 * (hist[k, 0] ** 2 + hist[k, 1] ** 2 + hist[k, 2] ** 2) / ks
-            if table[mat[i], mat[j], LAW_MU_R] > 0.0:
-                reff = r[i] * r[j] / (r[i] + r[j])
-                kr = table[mat[i], mat[j], LAW_KR_FACTOR] * ks * reff * reff
-                e += 0.5 * (hist[k, 3] ** 2 + hist[k, 4] ** 2 + hist[k, 5] ** 2) / kr
+            reff = r[i] * r[j] / (r[i] + r[j])
+            e += _contact_energy(table, mat[i], mat[j], r[i], r[j], reff, pfn[k], hist, k)
         for b in range(len(bmat)):
             if wfn[i, b] == 0.0:
                 continue
-            kn, ks = stiffness(table, mat[i], bmat[b], r[i], 0.0)
-            e += 0.5 * wfn[i, b] * wfn[i, b] / kn
-            e += 0.5 * (whist[i, b, 0] ** 2 + whist[i, b, 1] ** 2 + whist[i, b, 2] ** 2) / ks
-            if table[mat[i], bmat[b], LAW_MU_R] > 0.0:
-                kr = table[mat[i], bmat[b], LAW_KR_FACTOR] * ks * r[i] * r[i]
-                e += 0.5 * (whist[i, b, 3] ** 2 + whist[i, b, 4] ** 2 + whist[i, b, 5] ** 2) / kr
+            e += _contact_energy(table, mat[i], bmat[b], r[i], 0.0, r[i], wfn[i, b], whist[i], b)
     return e
 
 

@@ -13,7 +13,8 @@ How each piece maps
   a law given by a modulus (Eqs. 13-14, ``k_n = pi r^2 E_c / (R_A + R_B)``)
   is exact per type pair; more radius classes than ``max_types`` are binned
   (the radius of a bin is its mean; the deck says so).
-* **Contact law** (Eqs. 8-12): ``pair_style gran model hooke/stiffness
+* **Contact law** (Eqs. 8-12, the linear sub-models only; any other law is
+  refused with the pair named): ``pair_style gran model hooke/stiffness
   tangential history`` with per-type-pair ``kn``, ``kt``,
   ``coefficientFriction``.  hooke/stiffness damps with ``F = gamma m_eff v``
   (``gamma`` in 1/s); dem_core's dashpots are ``2 beta sqrt(m_c k) v``
@@ -63,8 +64,8 @@ import numpy as np
 
 from ._files import write_bytes
 from .errors import DemInputError
-from .materials import (LAW_BETA_N, LAW_BETA_S, LAW_EC, LAW_KN, LAW_KR_FACTOR, LAW_KS, LAW_KSTAR,
-                        LAW_MODE, LAW_MU, LAW_MU_R)
+from .contact import contact_stiffness
+from .laws import registry
 from .walls import BoxSleeper, PlaneWall
 
 DECK = "in.dem"
@@ -110,13 +111,29 @@ def _types(sim, max_types: int):
     return types, classes, not exact
 
 
-def _pair(row, ra, rb):
-    """(kn, ks) of a law row between radii ra and rb (rb = 0: a wall), Eqs. 13-14."""
-    if row[LAW_MODE] == 1.0:
-        rmin = ra if rb <= 0.0 else min(ra, rb)
-        kn = math.pi * rmin * rmin * row[LAW_EC] / (ra + rb)
-        return kn, kn / row[LAW_KSTAR]
-    return row[LAW_KN], row[LAW_KS]
+# the sub-models hooke/stiffness with tangential history and epsd2 reproduce
+_DECK_MODELS = {"normal": ("linear", "linear_modulus"), "tangential": ("linear", "linear_ratio"),
+                "damping": ("critical_ratio",), "rolling": ("none", "elastic_plastic")}
+
+
+def _law(sim, ma, mb) -> dict:
+    """The law between materials ``ma`` and ``mb`` by sub-model
+    (:func:`dem_core.laws.registry.describe`); laws the deck cannot write
+    are refused with the pair named."""
+    law = registry.describe(sim.table[ma, mb])
+    for kind, models in _DECK_MODELS.items():
+        if law[kind]["model"] not in models:
+            raise DemInputError(
+                f"{kind} sub-model {law[kind]['model']!r} between {sim.materials[ma].name!r} and "
+                f"{sim.materials[mb].name!r}: the deck writes the linear law only", key="contact law")
+    return law
+
+
+def _pair(sim, ma, mb, ra, rb):
+    """(kn, ks) of the law between materials ma, mb for radii ra and rb (rb = 0:
+    a wall), Eqs. 13-14 for laws given by a modulus."""
+    kn, ks = contact_stiffness(sim.table, ma, mb, np.array([float(ra)]), np.array([float(rb)]), 0.0)
+    return float(kn[0]), float(ks[0])
 
 
 def _box_stl(center, half) -> str:
@@ -212,7 +229,6 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
     mur = np.zeros_like(kn)
     gn = np.zeros_like(kn)
     gt = np.zeros_like(kn)
-    table = sim.table
     for a in range(ntypes):
         for b in range(ntypes):
             pa = classes[a] if a < len(classes) else None
@@ -225,17 +241,19 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
             else:
                 ma = pa[0]
                 mb = pb[0] if pb is not None else wall_mats[b - len(classes)]
-            row = table[ma, mb]
-            k_n, k_s = _pair(row, pa[1], pb[1] if pb is not None else 0.0)
+            law = _law(sim, ma, mb)
+            k_n, k_s = _pair(sim, ma, mb, pa[1], pb[1] if pb is not None else 0.0)
             kn[a, b], ks[a, b] = k_n, k_s
-            mu[a, b], mur[a, b] = row[LAW_MU], row[LAW_MU_R]
+            rolling_law = law["rolling"]
+            mu[a, b], mur[a, b] = law["tangential"]["mu"], rolling_law.get("mu_r", 0.0)
             m_a = _mass(sim, pa)
             m_c = m_a if pb is None else m_a * _mass(sim, pb) / (m_a + _mass(sim, pb))
-            gn[a, b] = 2.0 * row[LAW_BETA_N] * math.sqrt(k_n / m_c)
-            gt[a, b] = 2.0 * row[LAW_BETA_S] * math.sqrt(k_s / m_c)
-            if row[LAW_MU_R] > 0 and abs(row[LAW_KR_FACTOR] - 1.0) > 1e-12:
+            gn[a, b] = 2.0 * law["damping"]["beta_n"] * math.sqrt(k_n / m_c)
+            gt[a, b] = 2.0 * law["damping"]["beta_s"] * math.sqrt(k_s / m_c)
+            factor = rolling_law.get("stiffness_factor", 1.0)
+            if mur[a, b] > 0 and abs(factor - 1.0) > 1e-12:
                 notes.append(f"types {a + 1}-{b + 1}: rolling stiffness factor "
-                             f"{row[LAW_KR_FACTOR]:g} becomes 1 (epsd2)")
+                             f"{factor:g} becomes 1 (epsd2)")
     for a in range(len(classes), ntypes):
         for b in range(len(classes), ntypes):
             kn[a, b], ks[a, b], mu[a, b] = 1.0, 1.0, 0.0

@@ -76,7 +76,11 @@ def load_scenario(path):
     sim = Simulation(setup["domain_min"], setup["domain_max"], gravity=setup["gravity"],
                      seed=setup["seed"], local_damping=setup["local_damping"])
     mats = {m["name"]: sim.add_material(m["name"], m["density"]) for m in setup["materials"]}
-    sim.table[...] = np.asarray(arrays["contact_table"], dtype=float)
+    table = np.asarray(arrays["contact_table"], dtype=float)
+    if table.shape != sim.table.shape:
+        raise DemInputError(f"{path}: contact table of shape {table.shape}, this dem_core's is "
+                            f"{sim.table.shape} (another layout or material count)", key="scenario")
+    sim.table[...] = table
     mat_ids = np.asarray(arrays["sphere_mat"])
     x, r = np.asarray(arrays["sphere_x"]), np.asarray(arrays["sphere_r"])
     # in runs of one material, so that the spheres keep their order

@@ -12,10 +12,12 @@ import numba
 import numpy as np
 
 from .clumps import ClumpTemplate
-from .contact import E_LOCAL, NHIST, stiffness
+from .contact import E_LOCAL, NHIST, TIMESTEP_OVERLAP, contact_stiffness
 from .energy import EnergyTracker, strain_energy
 from .errors import DemInputError
-from .materials import LAW_DEFINED, LAW_NCOL, ContactLaw, Material
+from .laws import registry
+from .laws.base import SET_BY_MIXING, SET_BY_USER
+from .materials import LAW_DEFINED, LAW_NCOL, Material
 from .quaternion import quat_mul, random_quaternions
 from .neighbors import wall_candidates
 from .stepper import compute_forces, rebuild, run_steps
@@ -124,6 +126,7 @@ class Simulation:
         self.threads = None if threads is None else int(threads)
         self.materials: list[Material] = []
         self.table = np.zeros((0, 0, LAW_NCOL))
+        self._unmixed = {}              # (a, b) -> why no default law
         self.walls: list[Wall] = []
         self.templates: list[ClumpTemplate] = []
         self._s = _empty_spheres()
@@ -166,27 +169,74 @@ class Simulation:
             raise DemInputError("not a material of this simulation", key="material")
         return m
 
-    def set_contact(self, mat_a, mat_b, law: ContactLaw | None = None, **kwargs) -> ContactLaw:
-        """Contact law between two materials (symmetric), either a
-        :class:`ContactLaw` or its keyword arguments (``kn, ks, mu, beta_n,
-        beta_s, modulus, stiffness_ratio, mu_r, rolling_stiffness_factor``)."""
+    def set_contact(self, mat_a, mat_b, law=None, *, model: str = "linear", **kwargs):
+        """Contact law between two materials (symmetric): a law object (e.g.
+        :class:`ContactLaw`), or the keyword arguments of the registered law
+        ``model`` (``dem_core.laws.registry.LAWS``; the class of each law
+        file documents its keywords).  ``"linear"``, the default, takes
+        ``kn, ks, mu, beta_n, beta_s, modulus, stiffness_ratio, mu_r,
+        rolling_stiffness_factor`` (:class:`ContactLaw`).  Returns the law.
+
+        Pairs of different materials not set here follow the default mixing
+        rule from the two like-pair laws (:mod:`dem_core.laws.registry`:
+        stiffnesses in series, geometric means of friction and restitution)
+        until they are set explicitly."""
         a, b = self._mat(mat_a), self._mat(mat_b)
         if law is None:
-            law = ContactLaw(**kwargs)
+            if model not in registry.LAWS:
+                raise DemInputError(f"unknown contact law {model!r}; known: "
+                                    f"{', '.join(sorted(registry.LAWS))}", key="model")
+            law = registry.LAWS[model](**kwargs)
         elif kwargs:
-            raise DemInputError("give a ContactLaw or keywords, not both", key="set_contact")
-        row = law.row()
+            raise DemInputError("give a law or keywords, not both", key="set_contact")
+        row = np.asarray(law.row(), dtype=float)
+        bad = registry.check_row(row) if row.shape == (LAW_NCOL,) else "wrong row length"
+        if bad:
+            raise DemInputError(bad, key="set_contact")
         self.table[a.id, b.id] = row
         self.table[b.id, a.id] = row
+        self._mix_unset_pairs()
         return law
+
+    def _mix_unset_pairs(self):
+        """Default laws for the pairs not set by the user (module
+        :mod:`dem_core.laws.registry`); the reason when none applies."""
+        t = self.table
+        self._unmixed = {}
+        for a in range(len(self.materials)):
+            for b in range(a + 1, len(self.materials)):
+                if t[a, b, LAW_DEFINED] == SET_BY_USER:
+                    continue
+                t[a, b] = t[b, a] = 0.0
+                if t[a, a, LAW_DEFINED] == 0.0 or t[b, b, LAW_DEFINED] == 0.0:
+                    continue
+                row, why = registry.mix_rows(t[a, a], t[b, b])
+                if row is None:
+                    self._unmixed[(a, b)] = why
+                    continue
+                row[LAW_DEFINED] = SET_BY_MIXING
+                t[a, b] = t[b, a] = row
+
+    def contact_law(self, mat_a, mat_b) -> dict:
+        """The law between two materials: ``{kind: {"model": name,
+        coefficient: value}}`` for the kinds normal, tangential, damping and
+        rolling, and ``"set_by"``: ``"user"`` or ``"mixing"``."""
+        a, b = self._mat(mat_a), self._mat(mat_b)
+        self._check_law([a.id], [b.id])
+        row = self.table[a.id, b.id]
+        return {**registry.describe(row),
+                "set_by": "user" if row[LAW_DEFINED] == SET_BY_USER else "mixing"}
 
     def _check_law(self, ids_a, ids_b):
         for a in np.unique(ids_a):
             for b in np.unique(ids_b):
-                if self.table[a, b, LAW_DEFINED] != 1.0:
+                if self.table[a, b, LAW_DEFINED] == 0.0:
+                    why = self._unmixed.get((min(a, b), max(a, b)))
                     raise DemInputError(
                         f"no contact law between {self.materials[a].name!r} and "
-                        f"{self.materials[b].name!r}: call set_contact first", key="set_contact")
+                        f"{self.materials[b].name!r}"
+                        + (f" (no default: {why})" if why else "")
+                        + ": call set_contact first", key="set_contact")
 
     def _append(self, store, new):
         for k, val in new.items():
@@ -452,7 +502,9 @@ class Simulation:
         over free spheres and clumps (clump mass, smallest principal moment,
         bounding radius), with ``k_n, k_s`` the largest stiffnesses of any
         law involving the body's material (Eqs. 13-14 evaluated at the
-        body's own radius for modulus laws).  This is the period scale of a
+        body's own radius for modulus laws; overlap-dependent stiffnesses
+        such as Hertz's ``2 E* sqrt(R_eff delta)`` at ``delta = 1 %`` of
+        ``R_eff``, ``TIMESTEP_OVERLAP``).  This is the period scale of a
         body on one contact spring; :meth:`run` uses ``0.3 dt_crit`` by
         default as in the paper (Section 4.2.2)."""
         s = self._s
@@ -483,14 +535,14 @@ class Simulation:
                 sel = mat == a
                 kn = np.zeros(sel.sum())
                 ks = np.zeros(sel.sum())
+                rr = np.ascontiguousarray(rk[sel], dtype=float)
                 for b in range(nmat):
-                    if self.table[a, b, LAW_DEFINED] != 1.0:
+                    if self.table[a, b, LAW_DEFINED] == 0.0:
                         continue
-                    for rr in (rk[sel],):
-                        for rb_ in (rr, np.zeros_like(rr)):
-                            k1, k2 = np.vectorize(lambda x, y: stiffness(self.table, a, b, x, y))(rr, rb_)
-                            kn = np.maximum(kn, k1)
-                            ks = np.maximum(ks, k2)
+                    for rb_ in (rr, np.zeros_like(rr)):
+                        k1, k2 = contact_stiffness(self.table, a, b, rr, rb_, TIMESTEP_OVERLAP)
+                        kn = np.maximum(kn, k1)
+                        ks = np.maximum(ks, k2)
                 if np.any(kn <= 0):
                     continue
                 best = min(best, float(np.min(np.sqrt(m[sel] / kn))),
@@ -787,7 +839,16 @@ class Simulation:
         if len(np.asarray(d["boundary_type"])) != len(self.walls):
             raise DemInputError("saved state has a different number of walls", key="state")
         if np.asarray(d["contact_table"]).shape != self.table.shape:
-            raise DemInputError("saved state has a different number of materials", key="state")
+            raise DemInputError("saved state has a different number of materials or contact-table "
+                                "layout", key="state")
+        for k in ("neighbor_hist", "boundary_whist"):
+            if np.asarray(d[k]).shape[-1] != NHIST:
+                raise DemInputError(f"saved {k} has {np.asarray(d[k]).shape[-1]} history slots per "
+                                    f"contact, this dem_core {NHIST}", key="state")
+        for row in np.asarray(d["contact_table"]).reshape(-1, LAW_NCOL):
+            bad = row[LAW_DEFINED] != 0.0 and registry.check_row(row)
+            if bad:
+                raise DemInputError(f"saved contact table: {bad}", key="state")
         for pre, store, keys in (("sphere_", self._s, _SPHERE_KEYS), ("clump_", self._c, _CLUMP_KEYS),
                                  ("boundary_", self._b, _BND_KEYS),
                                  ("neighbor_", self._nb, _NB_STATE_KEYS)):
