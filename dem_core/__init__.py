@@ -2,7 +2,7 @@
 
 Spheres and rigid multi-sphere clumps (e.g. 34-ball ballast stones) between
 walls and a loading sleeper, with the linear spring-dashpot-slider contact of
-the reference paper (Section 4, Eqs. 5-14), and the
+the reference paper (Section 4, Eqs. 5-14) or Hertz-Mindlin, and the
 paper's energy bookkeeping (Eqs. 15-23).  Small interchangeable pieces
 (materials and contact sub-models, wall shapes, the sleeper drive, fixes)
 around one compiled step loop (numba, ``cache=True``; the cache is dropped
@@ -58,7 +58,16 @@ The normal restitution of the linear dashpot is
 ``e = exp(-beta pi / sqrt(1 - beta^2))`` and the contact lasts
 ``t_c = pi / (omega_n sqrt(1 - beta^2))``, ``omega_n = sqrt(k_n/m_c)``.
 
-Optional rolling resistance: elastic-plastic rolling spring
+``"hertz_mindlin"`` (:mod:`dem_core.laws.hertz_mindlin`): Hertz
+``F_n = 4/3 E* sqrt(R*) delta^(3/2)``, Tsuji-type dashpots
+``c = 2 sqrt(5/6) beta sqrt(m* S)`` on the tangent stiffnesses
+``S_n = 2 E* sqrt(R* delta)``, ``k_t = 8 G* sqrt(R* delta)`` (Mindlin, no
+slip; the stored tangential force follows ``k_t``), same Coulomb slider::
+
+    sim.set_contact(glass, glass, model="hertz_mindlin", youngs_modulus=63e9,
+                    poisson_ratio=0.23, restitution=0.9, mu=0.3)
+
+Optional rolling resistance for either law: elastic-plastic rolling spring
 ``k_r = k_s R_eff^2`` limited to ``mu_r R_eff F_n``.
 
 A pair of different materials that is not set explicitly takes the default
@@ -106,7 +115,7 @@ Energy (Eqs. 15-23, :class:`dem_core.energy.EnergyTracker`)::
 
 boundary work ``W`` (walls and sleepers on particles, trapezoidal), kinetic
 (translation + rotation, Eqs. 18-19), gravitational potential, strain
-energy (Eq. 17, contacts with walls included; the normal sub-model's),
+energy (Eq. 17, contacts with walls included; Hertz: ``2/5 F_n delta``),
 dashpot work (Eqs. 22-23),
 local damping work, friction slip work (Eqs. 20-21: mean shear force times
 slip increment), rolling slip.  ``sim.energy.balance_error()`` reports the

@@ -11,7 +11,9 @@ damping, rolling; :mod:`dem_core.laws`), each chosen by an integer code:
   ``m_c = m_A m_B/(m_A + m_B)``, ``m_A`` against a wall), stiffness given or
   from an effective modulus, ``k_n = pi r^2 E_c/(R_A + R_B)``,
   ``k_s = k_n/k*`` (Eqs. 13-14);
-* with optional rolling resistance (elastic-plastic spring
+* ``"hertz_mindlin"`` (:mod:`dem_core.laws.hertz_mindlin`): Hertz normal
+  force with Tsuji-type damping, Mindlin no-slip tangential spring;
+* either with optional rolling resistance (elastic-plastic spring
   ``k_r = f k_s R_eff^2`` limited to ``mu_r R_eff F_n``).
 
 The laws are stored in a dense table indexed by the two material ids,

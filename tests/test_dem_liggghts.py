@@ -64,6 +64,11 @@ def test_deck_refuses_what_it_cannot_map(tmp_path):
     sim.add_wall(dc.PlaneWall((0, 0, 0.1), (0.0, 0.6, 0.8), material=steel))
     with pytest.raises(dc.DemInputError, match="not axis-aligned"):
         lig.write_deck(sim, tmp_path, time_s=1e-3)
+    sim, grain, steel = _bed(pos, radii)
+    sim.set_contact(grain, grain, model="hertz_mindlin", effective_modulus=1e9,
+                    effective_shear_modulus=4e8)
+    with pytest.raises(dc.DemInputError, match="'hertz' between 'grain' and 'grain'"):
+        lig.write_deck(sim, tmp_path, time_s=1e-3)
     with pytest.raises(dc.DemInputError, match="deck.json"):
         lig.read_run(tmp_path / "nothing")
 

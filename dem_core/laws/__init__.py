@@ -8,7 +8,10 @@ dispatch.  Registered files:
 * :mod:`~dem_core.laws.linear` - linear spring-dashpot-slider of the paper
   (Eqs. 8-14), law ``"linear"`` (:class:`ContactLaw`);
 * :mod:`~dem_core.laws.rolling` - rolling resistance (``none``,
-  elastic-plastic spring).
+  elastic-plastic spring);
+* :mod:`~dem_core.laws.hertz_mindlin` - Hertz normal force with Tsuji-type
+  damping and the Mindlin no-slip tangential spring, law
+  ``"hertz_mindlin"`` (:class:`HertzMindlinLaw`).
 
 A new sub-model is a new file defining ``SUBMODELS`` (and ``LAWS`` for a
 keyword preset, then usable as ``Simulation.set_contact(a, b, model=name,
@@ -22,7 +25,7 @@ from . import registry
 from .base import DAMPING, NORMAL, ROLLING, TANGENTIAL
 
 # one entry per law file, in registration order
-LAW_FILES = ("linear", "rolling")
+LAW_FILES = ("linear", "rolling", "hertz_mindlin")
 
 for _name in LAW_FILES:
     registry.register(importlib.import_module(f".{_name}", __name__))
