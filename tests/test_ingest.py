@@ -249,6 +249,11 @@ def _signals(tree):
             for ch in ("SDL1", "SDC1", "SDR1", "ACC4", "LOAD4")}
 
 
+def _said(capsys):
+    """What a command told on stderr beyond its "wrote FILE" note."""
+    return [s for s in capsys.readouterr().err.splitlines() if not s.startswith("wrote ")]
+
+
 @pytest.mark.parametrize("spelling", list(SPELLINGS))
 def test_csv_as_spreadsheets_and_loggers_write_it(tmp_path, capsys, spelling):
     from campaign_builders import respell_csv
@@ -259,7 +264,7 @@ def test_csv_as_spreadsheets_and_loggers_write_it(tmp_path, capsys, spelling):
         respell_csv(folder / "data" / name, **SPELLINGS[spelling])
     capsys.readouterr()
     assert cli_main(["ingest", str(folder), "-o", str(tmp_path / "c.nc"), "--no-passages"]) == 0
-    assert capsys.readouterr().err == ""  # no error, no warning
+    assert _said(capsys) == []  # no error, no warning
     ref, got = _signals(data_schema.open_campaign(tmp_path / "ref.nc")), _signals(data_schema.open_campaign(tmp_path / "c.nc"))
     for ch in ref:
         np.testing.assert_array_equal(got[ch][0], ref[ch][0])  # every row, the last one too
@@ -337,7 +342,7 @@ def test_tdms_units_that_agree_say_nothing(tmp_path, capsys):
     # SDR1: "µm" (micro sign) against "um"; SDC1: volts calibrated by its gain 2 and offset 0.1
     folder = _tdms_campaign(tmp_path, {"SDL1": "mm", "SDC1": "V", "SDR1": "µm"})
     assert cli_main(["ingest", str(folder), "-o", str(tmp_path / "c.nc"), "--no-passages", "--strict"]) == 0
-    assert capsys.readouterr().err == ""
+    assert _said(capsys) == []
     tree = data_schema.open_campaign(tmp_path / "c.nc")
     assert _findings(tree, "unit_note") == [] and _findings(tree, "unit_mismatch") == []
 
@@ -345,7 +350,7 @@ def test_tdms_units_that_agree_say_nothing(tmp_path, capsys):
 def test_a_tdms_unit_that_converts_is_noted_and_values_follow_sensors_csv(tmp_path, capsys):
     folder = _tdms_campaign(tmp_path, {"SDL1": "mm", "SDC1": "mm", "SDR1": "m"}, n_files=3)
     assert cli_main(["ingest", str(folder), "-o", str(tmp_path / "c.nc"), "--no-passages", "--strict"]) == 0
-    assert capsys.readouterr().err == ""  # noted, not warned
+    assert _said(capsys) == []  # noted, not warned
     tree = data_schema.open_campaign(tmp_path / "c.nc")
     notes = _findings(tree, "unit_note")
     assert [(c, f) for c, f, _ in notes] == [("SDR1", f"data/disp{k}.tdms") for k in (1, 2, 3)]

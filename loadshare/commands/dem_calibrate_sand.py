@@ -54,7 +54,7 @@ def add_arguments(parser) -> None:
                         help="laboratory angle of repose, deg (default 33.0, Table 3)")
     parser.add_argument("--no-check", action="store_true",
                         help="skip the confirming pour at the calibrated values")
-    parser.add_argument("--seed", type=int, default=d.seed)
+    parser.add_argument("--seed", type=int, default=d.seed, help="seed of the pour")
     parser.add_argument("--threads", type=int, default=None,
                         help="numba threads per pour (default: 1 below 4000 grains)")
     parser.add_argument("--jobs", type=int, default=1,

@@ -34,15 +34,18 @@ def add_arguments(p) -> None:
                                                   "rail-seat load channel)")
     p.add_argument("--passages", default=None, help="comma-separated passage ids (default: the "
                                                    "loaded passages, at most --max-passages)")
-    p.add_argument("--max-passages", type=int, default=1)
+    p.add_argument("--max-passages", type=int, default=1,
+                   help="loaded passages to compare, first ones first (default 1)")
     p.add_argument("--duration", type=float, default=0.25,
                    help="simulated seconds of each passage (default 0.25: the first bogie)")
     p.add_argument("--depth", type=float, default=None, help="accelerometer depth (m; default sensors)")
     p.add_argument("--bed", choices=("clean", "sandy"), default="clean",
                    help="starting bed (sandy: voids filled as Section 4.1)")
-    p.add_argument("--region", choices=("rail-seat", "half-section"), default="rail-seat")
+    p.add_argument("--region", choices=("rail-seat", "half-section"), default="rail-seat",
+                   help="the bed: a part under the rail seat, or the half cross-section (default rail-seat)")
     p.add_argument("--part-width", type=float, default=0.15, help="rail-seat part width (m)")
-    p.add_argument("--grading", default="EN13450-31.5/50")
+    p.add_argument("--grading", default="EN13450-31.5/50",
+                   help="ballast grading the stones are sized to (default EN13450-31.5/50)")
     p.add_argument("--grading-scale", type=float, default=2.0,
                    help="coarse-graining of the stone sizes (default 2)")
     p.add_argument("--balls", type=int, default=34, help="balls per stone (default 34)")
@@ -50,7 +53,7 @@ def add_arguments(p) -> None:
                                                                   "in a sandy bed (default 0.6)")
     p.add_argument("--sand-cg", type=float, default=10.0, help="sand coarse-graining factor")
     p.add_argument("--settle-max", type=float, default=1.5, help="simulated settling seconds at most")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=int, default=1, help="seed of the deposit (default 1)")
     p.add_argument("--cache", default=None, help="settled-bed cache folder (default: next to "
                                                  "the campaign, dem-cache/)")
     p.add_argument("--no-loop", action="store_true", help="compare only, no loop on the DEM")
@@ -59,8 +62,8 @@ def add_arguments(p) -> None:
                         "rebuild the bed)")
     p.add_argument("--json", default=None, help="write the result as JSON")
     p.add_argument("-o", "--out", default=None, help="folder for the overlay figure")
-    p.add_argument("--threads", type=int, default=None, help="numba threads")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--threads", type=int, default=None, help="numba threads for the kernels (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def _say(args, msg):
