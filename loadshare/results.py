@@ -9,6 +9,7 @@ result has dimensions.
 """
 from __future__ import annotations
 
+import abc
 import json
 import os
 from pathlib import Path
@@ -43,11 +44,12 @@ def plain(obj: Any) -> Any:
     return _clean(json.loads(json.dumps(obj, default=_default)))
 
 
-class ResultMixin:
+class ResultMixin(abc.ABC):
     """``to_json`` from ``to_dict``; subclasses give ``to_dict`` and ``to_dataframe``."""
 
-    def to_dict(self) -> dict[str, Any]:  # pragma: no cover - every result overrides it
-        raise NotImplementedError
+    @abc.abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a plain dictionary."""
 
     def to_json(self, path: str | os.PathLike | None = None, *, indent: int = 2) -> str:
         """The result as JSON text (NaN as null); with ``path`` also written there atomically."""
