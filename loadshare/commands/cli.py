@@ -37,14 +37,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"loadshare {__version__}")
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, (module, help_text) in COMMANDS.items():
+    add_subcommands(parser, COMMANDS, dest="command", metavar="COMMAND", module_key="_module")
+    return parser
+
+
+def add_subcommands(parser, table: dict, *, dest: str, metavar: str, module_key: str) -> None:
+    """One subparser per entry of ``table`` (name -> (module, one-line help)); each module
+    adds its own options, and ``module_key`` names the module that runs the command."""
+    sub = parser.add_subparsers(dest=dest, metavar=metavar)
+    for name, (module, help_text) in table.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show full tracebacks on errors")
-        p.set_defaults(_module=module)
+        p.set_defaults(**{module_key: module})
         importlib.import_module(module).add_arguments(p)
-    return parser
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):

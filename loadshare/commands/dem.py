@@ -5,7 +5,6 @@ and ``run(args)``, as the top-level commands do.
 """
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
 
@@ -26,13 +25,10 @@ DEM_COMMANDS = {
 
 
 def add_arguments(parser) -> None:
-    sub = parser.add_subparsers(dest="dem_command", metavar="SUBCOMMAND")
-    for name, (module, help_text) in DEM_COMMANDS.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show full tracebacks on errors")
-        p.set_defaults(_dem_module=module)
-        importlib.import_module(module).add_arguments(p)
+    from loadshare.commands.cli import add_subcommands
+
+    add_subcommands(parser, DEM_COMMANDS, dest="dem_command", metavar="SUBCOMMAND",
+                    module_key="_dem_module")
     parser.set_defaults(_dem_parser=parser)
 
 
