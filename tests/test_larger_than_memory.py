@@ -7,7 +7,8 @@ plus a margin several times smaller than the long campaign, ingests and
 shares the long one (the same trains, with quiet continuous logging between
 them; twice the short one's length), checks that its peak resident memory
 (``VmHWM``) exceeds the short one's by less than the margin, shows that the
-limit bites (the signals read whole do not fit), lifts the limit and
+limit bites (an array of the signals' size does not fit; the check allocates
+with numpy because HDF5 is unusable after an allocation fails inside it), lifts the limit and
 computes the ratios again the way a small campaign is read (the whole time
 coordinate in memory): they must be equal.
 """
@@ -31,7 +32,6 @@ CHILD = textwrap.dedent('''
     from pathlib import Path
 
     import numpy as np
-    import xarray as xr
 
     import data_schema
     from loadshare.ingest.campaign_file import opened_campaign
@@ -67,16 +67,21 @@ CHILD = textwrap.dedent('''
     resource.setrlimit(resource.RLIMIT_AS, (base + margin, hard))
     limited = ingest_share(big, work / "big.nc")
     hwm_big = status("VmHWM")
-    streams = list(data_schema.streams(data_schema.open_campaign(work / "big.nc", time_index=False)))
+    # the signals' bytes, allocated by numpy: a failed allocation inside HDF5 leaves the
+    # library unusable for the rest of the process (the next open segfaults)
+    lazy = data_schema.open_campaign(work / "big.nc", time_index=False)
+    whole = sum(int(v.nbytes) for s in data_schema.streams(lazy)
+                for v in lazy["signals/" + s].to_dataset().data_vars.values())
     try:
-        held = [xr.open_dataset(work / "big.nc", group="signals/" + s).load() for s in streams]
+        held = np.ones(whole // 8, dtype=np.float64)
         whole_fits = True
     except MemoryError:
         whole_fits = False
+    del lazy
     resource.setrlimit(resource.RLIMIT_AS, (hard, hard))
     tree = data_schema.open_campaign(work / "big.nc")
     reference = ratios(compute_sharing(tree, cfg).to_json())
-    print(json.dumps({"base": base, "limited": limited, "reference": reference, "whole_fits": whole_fits,
+    print(json.dumps({"base": base, "limited": limited, "reference": reference, "whole_fits": whole_fits, "whole": whole,
                       "hwm_small": hwm_small, "hwm_big": hwm_big, "nc_bytes": (work / "big.nc").stat().st_size}))
 ''')
 
@@ -92,9 +97,6 @@ def _campaign(folder: Path, interval_s: float):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="known failure: since the stages were merged together, the child under "
-                          "the limit (baseline + 24 MiB, and + 64 MiB) dies of SIGSEGV instead of "
-                          "finishing; not yet traced to the allocation that grows", strict=False)
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS and /proc/self/status are Linux's")
 def test_ingest_and_share_under_a_memory_limit(tmp_path):
     # streams of several read slices and chunks, as the long one: every buffer bounded by the
@@ -110,6 +112,7 @@ def test_ingest_and_share_under_a_memory_limit(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     out = json.loads(run.stdout.strip().splitlines()[-1])
     assert not out["whole_fits"], "the memory limit does not bite: the test proves nothing"
+    assert out["whole"] > 4 * MARGIN
     assert out["limited"] == out["reference"]
     assert out["nc_bytes"] > 6 * MARGIN  # float32 in the file, the loggers' doubles in the raw logs
     # resident memory too: the long campaign's peak is the short one's, within the margin
