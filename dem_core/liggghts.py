@@ -48,7 +48,21 @@ How each piece maps
 Output of the deck: ``sleeper.txt`` (time s, sleeper centre z m, its
 vertical velocity m/s, the particles' vertical force on it N) every
 ``sample_steps`` steps, and ``particles_*.dump`` (``id type x y z vx vy vz
-radius``) every ``dump_steps`` steps.
+omegax omegay omegaz radius``) every ``dump_steps`` steps.
+
+Contacts (``contact_steps``): ``compute pair/gran/local`` and ``compute
+wall/gran/local`` with ``dump local`` write ``contacts_*.dump`` (particle
+pairs) and ``sleeper_contacts_*.dump`` (particles on the sleeper mesh) at
+the particle dumps' steps: the two ids, the normal and tangential force on
+the first, the tangential spring's elongation (``history``, m) and the
+overlap.  LIGGGHTS 3.8 reports mesh walls only, so contacts with the plane
+walls (base, sides) are not in the dumps.  :func:`read_run` gives each
+frame its contact list on dem_core's conventions (sphere indices from 0, the
+sleeper as boundary ``-1 - b``) and :func:`frame_energies` the stored
+energies of a frame (Eqs. 17-19 and the gravitational term), from which the
+same energy balance as dem_core's (``dem_core.energy``) is drawn; the
+dissipated part (dashpots and friction, Eqs. 20-23) has no dump and is left
+as what the balance does not hold.
 """
 from __future__ import annotations
 
@@ -69,6 +83,13 @@ from .laws import registry
 from .walls import BoxSleeper, PlaneWall
 
 DECK = "in.dem"
+PAIR_DUMP = "contacts_*.dump"
+WALL_DUMP = "sleeper_contacts_*.dump"
+# compute pair/gran/local writes its columns in this order whatever the order of the
+# keywords: id (3: two ids and a periodic flag, or mesh, triangle and particle for a wall),
+# force_normal (3), force_tangential (3), history (3, the tangential spring), delta (1)
+_CONTACT_KEYWORDS = "id force_normal force_tangential history delta"
+_CONTACT_COLUMNS = 13
 DATA = "bed.data"
 FORCE = "force.txt"
 MESH = "sleeper.stl"
@@ -159,7 +180,7 @@ def _box_stl(center, half) -> str:
 def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_steps: int = 50,
                sample_steps: int = 50, dump_steps: int | None = None, max_types: int = 12,
                allow_local_damping: bool = False, skin: float | None = None,
-               probe_ids=None, presettle_s: float = 0.0) -> Path:
+               probe_ids=None, presettle_s: float = 0.0, contact_steps: int | None = None) -> Path:
     """Write ``sim`` as a LIGGGHTS deck into ``directory`` (created).
 
     ``time_s`` simulated seconds after the current state, at time step ``dt``
@@ -171,7 +192,10 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
     holds the sleeper's present force that long: a data file carries no
     contact history (the shear springs start at zero), so the bed settles
     again under the present load before the history starts; the run's clock
-    and the sleeper's reference position then start after it.  Returns the deck
+    and the sleeper's reference position then start after it.
+    ``contact_steps`` dumps the contacts and the particles every that many
+    steps (rounded up to whole chunks; the presettling is lengthened to a
+    whole number of them, so that a frame falls on the load start).  Returns the deck
     path.  Run it with ``liggghts -in in.dem`` (or under ``mpirun -np N``) in
     that folder.  Refuses (:class:`DemInputError`) what it cannot map.
     """
@@ -187,11 +211,19 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
         raise DemInputError("must be a positive number of seconds", key="time_s")
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
+    for pattern in ("particles_*.dump", PAIR_DUMP, WALL_DUMP, SLEEPER_LOG, "log.liggghts"):
+        for stale in out.glob(pattern):  # a previous run's output would be read as this one's
+            stale.unlink()
     dt = float(dt or sim.dt or 0.3 * sim.critical_timestep())
     nsteps = int(math.ceil(time_s / dt))
     chunk_steps = max(1, int(chunk_steps))
     nchunks = int(math.ceil(nsteps / chunk_steps))
     npre = int(math.ceil(max(0.0, float(presettle_s)) / (chunk_steps * dt)))
+    if contact_steps:
+        per = max(1, int(math.ceil(int(contact_steps) / chunk_steps)))
+        contact_steps = per * chunk_steps
+        npre = int(math.ceil(npre / per)) * per
+        nchunks = int(math.ceil(nchunks / per)) * per  # a last frame at the run's end
     notes = []
 
     types, classes, binned = _types(sim, max_types)
@@ -273,8 +305,12 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
     meta = {"format": "dem_core-liggghts-deck", "version": 1, "dt_s": dt, "steps": (nchunks + npre) * chunk_steps,
             "presettle_steps": npre * chunk_steps,
             "chunk_steps": chunk_steps, "sample_steps": int(sample_steps),
-            "n_spheres": int(len(r)), "types": [{"type": k + 1, "material": sim.materials[m].name,
-                                                 "radius_m": rad} for k, (m, rad) in enumerate(classes)],
+            "n_spheres": int(len(r)), "types": [{"type": k + 1, "material": sim.materials[m].name, "radius_m": rad,
+                       "density_kg_m3": float(sim.materials[m].density)}
+                      for k, (m, rad) in enumerate(classes)],
+            "kn_N_m": kn.tolist(), "kt_N_m": ks.tolist(), "gravity_m_s2": [float(g) for g in sim.gravity],
+            "boundaries": [type(w).__name__ for w in sim.walls],
+            "contact_steps": int(contact_steps or 0),
             "wall_types": {sim.materials[m].name: t for m, t in wall_type.items()},
             "start_time_s": float(sim.time), "notes": notes}
     if sleeper is not None:
@@ -296,6 +332,10 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
         force = np.r_[np.full(npre, sleeper.drive(np.array([sim.time]))[0, 2]), sleeper.drive(tm)[:, 2]]
         write_bytes(out / FORCE, ("\n".join(f"{f:.17g}" for f in force) + "\n").encode())
         meta.update({"sleeper": {"mass_kg": float(sleeper.mass), "z0_m": float(centre[2]),
+                                 "centre_m": [float(c) for c in centre],
+                                 "half_extents_m": [float(h) for h in sleeper.half_extents],
+                                 "boundary": sim.walls.index(sleeper),
+                                 "material": sleeper.material.name,
                                  "include_weight": bool(sleeper.include_weight),
                                  "ghost_id": ghost_id, "ghost_z0_m": float(ghost_x[2])}})
     else:
@@ -368,10 +408,22 @@ def write_deck(sim, directory, *, time_s: float, dt: float | None = None, chunk_
         L.append(f"fix log all print {int(sample_steps)} \"{cols}\" file {SLEEPER_LOG} "
                  f"screen no title \"{title}\"")
     L.append("fix integr all nve/sphere")
-    every = int(dump_steps) if dump_steps else (nchunks + npre) * chunk_steps
+    every = int(contact_steps or dump_steps or (nchunks + npre) * chunk_steps)
     if every > 0:
-        L += [f"dump parts bed custom {every} particles_*.dump id type x y z vx vy vz radius",
-              "dump_modify parts sort id"]
+        # 12 digits, not the default 6: overlaps (~1e-7 m) are differences of positions
+        L += [f"dump parts bed custom {every} particles_*.dump id type x y z vx vy vz "
+              "omegax omegay omegaz radius",
+              "dump_modify parts sort id format \"%d %d" + " %.12g" * 10 + "\""]
+    if contact_steps:
+        cols = " ".join(f"c_{{c}}[{k}]" for k in range(1, _CONTACT_COLUMNS + 1))
+        fmt = "format \"" + " ".join(["%.12g"] * _CONTACT_COLUMNS) + "\""
+        L += [f"compute pairs bed pair/gran/local {_CONTACT_KEYWORDS}",
+              f"dump pairs bed local {every} {PAIR_DUMP} " + cols.format(c="pairs"),
+              f"dump_modify pairs {fmt}"]
+        if sleeper is not None:
+            L += [f"compute onsleeper bed wall/gran/local {_CONTACT_KEYWORDS}",
+                  f"dump onsleeper bed local {every} {WALL_DUMP} " + cols.format(c="onsleeper"),
+                  f"dump_modify onsleeper {fmt}"]
     L += ["thermo_style custom step atoms ke", f"thermo {max(1, (nchunks + npre) * chunk_steps // 20)}"]
     if sleeper is not None:
         L += ["label chunk", f"run {chunk_steps} pre no post no", "next F", "jump SELF chunk"]
@@ -390,6 +442,82 @@ def _read_dump_frames(path: Path):
     header = lines[8].split()[2:]
     rows = np.array([[float(v) for v in s.split()] for s in lines[9:9 + n]])
     return step, dict(zip(header, rows.T)) if n else {h: np.zeros(0) for h in header}
+
+
+def _dumps_by_step(directory: Path, pattern: str) -> dict:
+    return {int(re.findall(r"\d+", p.stem)[-1]): p for p in directory.glob(pattern)}
+
+
+def _local_rows(path: Path) -> np.ndarray:
+    """The entries of one ``dump local`` file as an (n, columns) array."""
+    lines = path.read_text().splitlines()
+    n = int(lines[3])
+    if n == 0:
+        return np.zeros((0, _CONTACT_COLUMNS))
+    return np.array([[float(v) for v in s.split()] for s in lines[9:9 + n]]).reshape(n, -1)
+
+
+def _box_closest_point(x, centre, half):
+    return np.clip(x, np.asarray(centre) - half, np.asarray(centre) + half)
+
+
+def _frame_contacts(pairs, walls, frame, meta, sleeper_centre):
+    """One frame's contacts on dem_core's conventions (:func:`dem_core.output.contact_snapshot`):
+    ``i``, ``j`` (0-based; the sleeper ``-1 - b``), ``point`` (m), ``normal_force``,
+    ``shear_force`` (N, on ``i``), ``shear_displacement`` (m, the tangential
+    spring) and ``overlap`` (m); the pair's point sits in the overlap's middle on
+    the line of centres, the sleeper's is the closest point of the box."""
+    index = {int(k): n for n, k in enumerate(frame["id"])}
+    x, r = frame["positions"], frame["radii"]
+
+    def rows(a):
+        return (a[:, 3:6], a[:, 6:9], a[:, 9:12], a[:, 12])
+
+    i = np.array([index[int(k)] for k in pairs[:, 0]], dtype=np.int64)
+    j = np.array([index[int(k)] for k in pairs[:, 1]], dtype=np.int64)
+    fn, fs, xi, delta = rows(pairs)
+    d = x[j] - x[i]
+    n = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    point = x[i] + (r[i] - 0.5 * delta)[:, None] * n
+    if len(walls):
+        b = int(meta["sleeper"]["boundary"])
+        iw = np.array([index[int(k)] for k in walls[:, 2]], dtype=np.int64)
+        wfn, wfs, wxi, wdelta = rows(walls)
+        half = np.asarray(meta["sleeper"]["half_extents_m"])
+        wpoint = _box_closest_point(x[iw], sleeper_centre, half)
+        i, j = np.r_[i, iw], np.r_[j, np.full(len(iw), -1 - b, dtype=np.int64)]
+        fn, fs, xi = np.vstack([fn, wfn]), np.vstack([fs, wfs]), np.vstack([xi, wxi])
+        delta, point = np.r_[delta, wdelta], np.vstack([point, wpoint])
+    return {"i": i, "j": j, "point": point.reshape(-1, 3), "normal_force": fn.reshape(-1, 3),
+            "shear_force": fs.reshape(-1, 3), "shear_displacement": xi.reshape(-1, 3),
+            "overlap": np.asarray(delta, float)}
+
+
+def frame_energies(frame: dict, meta: dict) -> dict:
+    """Stored energies (J) of one frame of :func:`read_run`, on dem_core's
+    definitions (:mod:`dem_core.energy`): ``kinetic`` (Eqs. 18-19, ``m v^2/2 +
+    I w^2/2`` with ``I = 2 m r^2 / 5``), ``gravitational`` (``-sum m g . x``)
+    and, where the frame has its contacts, ``strain`` (Eq. 17 for the linear
+    law: ``k_n delta^2 / 2 + k_t |xi|^2 / 2`` per contact, ``xi`` the
+    tangential spring's elongation, ``k`` of the contact's type pair; the
+    plane walls' contacts are not dumped and not counted)."""
+    ptype = frame["type"].astype(int) - 1
+    rho = np.array([t["density_kg_m3"] for t in meta["types"]])[ptype]
+    r = frame["radii"]
+    m = rho * 4.0 / 3.0 * math.pi * r ** 3
+    v, w = frame["velocities"], frame.get("omega", np.zeros_like(frame["velocities"]))
+    out = {"kinetic": float(0.5 * np.sum(m * np.sum(v * v, axis=1))
+                            + 0.5 * np.sum(0.4 * m * r ** 2 * np.sum(w * w, axis=1))),
+           "gravitational": float(-np.sum(m * (frame["positions"] @ np.asarray(meta["gravity_m_s2"]))))}
+    c = frame.get("contacts")
+    if c is not None:
+        kn, kt = np.asarray(meta["kn_N_m"]), np.asarray(meta["kt_N_m"])
+        a = ptype[c["i"]]
+        wall_type = meta["wall_types"].get(meta.get("sleeper", {}).get("material", ""), 0) - 1
+        b = np.where(c["j"] >= 0, ptype[np.maximum(c["j"], 0)], wall_type)
+        out["strain"] = float(0.5 * np.sum(kn[a, b] * c["overlap"] ** 2)
+                              + 0.5 * np.sum(kt[a, b] * np.sum(c["shear_displacement"] ** 2, axis=1)))
+    return out
 
 
 def read_run(directory) -> dict:
@@ -425,16 +553,30 @@ def read_run(directory) -> dict:
                           "contact_force_N": vals[:, 3], "displacement_m": vals[:, 1] - z_ref}
         if vals.shape[1] > 4:
             res["sleeper"]["probe_vz_m_s"] = vals[:, 4]
-    dumps = sorted(d.glob("particles_*.dump"), key=lambda p: int(re.findall(r"\d+", p.stem)[-1]))
-    for p in dumps:
+    pair_dumps, wall_dumps = _dumps_by_step(d, PAIR_DUMP), _dumps_by_step(d, WALL_DUMP)
+    t_shift = meta.get("presettle_steps", 0) * meta["dt_s"]
+    for step, p in sorted(_dumps_by_step(d, "particles_*.dump").items()):
         step, cols = _read_dump_frames(p)
         order = np.argsort(cols["id"])
-        res["frames"].append({
-            "step": step, "time_s": meta["start_time_s"] + step * meta["dt_s"],
-            "id": cols["id"][order].astype(int),
+        frame = {
+            "step": step, "time_s": meta["start_time_s"] + step * meta["dt_s"] - t_shift,
+            "id": cols["id"][order].astype(int), "type": cols["type"][order].astype(int),
             "positions": np.stack([cols["x"], cols["y"], cols["z"]], axis=1)[order],
             "velocities": np.stack([cols["vx"], cols["vy"], cols["vz"]], axis=1)[order],
-            "radii": cols["radius"][order]})
+            "radii": cols["radius"][order]}
+        if "omegax" in cols:
+            frame["omega"] = np.stack([cols["omegax"], cols["omegay"], cols["omegaz"]], axis=1)[order]
+        if step in pair_dumps:
+            centre = None
+            if "sleeper" in meta:
+                s = res["sleeper"]
+                centre = np.array(meta["sleeper"]["centre_m"], float)
+                centre[2] = np.interp(frame["time_s"], s["time_s"], s["z_m"])
+            walls = _local_rows(wall_dumps[step]) if step in wall_dumps else np.zeros((0, 13))
+            frame["contacts"] = _frame_contacts(_local_rows(pair_dumps[step]), walls, frame, meta,
+                                                centre)
+            frame["sleeper_centre_m"] = centre
+        res["frames"].append(frame)
     return res
 
 

@@ -246,3 +246,21 @@ def test_dem_command_end_to_end(tmp_path, capsys):
     # cent (the like-for-like comparison of the engines is test_dem_liggghts)
     assert 0.5 < eng["liggghts_peak_displacement_mm"] / eng["dem_core_peak_displacement_mm"] < 2.0
     assert c2["n_wheels"] == 1 and c2["peak_displacement_simulated_mm"] > 0
+    # the imported deck is a run to the Section 4.3 report, beside dem_core's own
+    res = xr.open_dataset(deck / "dem_result.nc")
+    assert {"rail_seat_load_N", "energy_strain_J", "energy_boundary_work_J",
+            "energy_dissipated_J"} <= set(res.data_vars)
+    assert res.attrs["bed"].endswith("(LIGGGHTS)")
+    res.close()
+    report = tmp_path / "report.html"
+    assert main(["dem", "report", str(out), str(deck), "-o", str(report),
+                 "--json", str(tmp_path / "report.json")]) == 0
+    runs = json.loads((tmp_path / "report.json").read_text())["runs"]
+    ours, theirs = runs
+    assert theirs["label"].endswith("(LIGGGHTS)") and theirs["n_contacts"] > 0
+    # the same bed at the load start: the same particle pairs touching
+    assert theirs["coordination"]["n_particles"] == ours["coordination"]["n_particles"]
+    assert theirs["under_sleeper"]["max_force_N"] > 0
+    # one wheel in the run: no load stages, said so, the rest of the report stands
+    assert "wheel peak" in theirs["stages_note"]
+    assert "no load stages" in report.read_text()

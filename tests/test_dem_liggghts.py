@@ -117,7 +117,9 @@ def test_same_bed_in_both_engines(tmp_path):
                                           mass=0.05, force=[[0.0, 0.0], [0.02, -20.0], [0.04, -20.0],
                                                             [0.06, -5.0]]))
     load_s = 0.06
-    lig.write_deck(bed, tmp_path / "load", time_s=load_s, dt=dt, sample_steps=20, chunk_steps=20)
+    lig.write_deck(bed, tmp_path / "load", time_s=load_s, dt=dt, sample_steps=20, chunk_steps=20,
+                   contact_steps=200)
+    x0, v0 = bed.positions.copy(), bed.velocities.copy()
     z0 = plate.center[2]
     rec = [(bed.time, 0.0)]
     bed.add_fix(lambda s: rec.append((s.time, plate.position[2] - z0)), every=20)
@@ -131,3 +133,54 @@ def test_same_bed_in_both_engines(tmp_path):
     print(f"plate displacement: peak {1e3 * peak:.3f} mm, largest difference {100 * err:.2f} % of it")
     assert peak > 1e-5
     assert err < 0.05
+    _check_contact_dumps(lig.read_run(tmp_path / "load"), x0, v0, radii, plate)
+
+
+def _check_contact_dumps(run, x0, v0, radii, plate):
+    """The dumped contacts on dem_core's conventions: the first frame is the exported
+    state, so its pairs and overlaps are the geometry's, its normal forces the linear
+    law's, its energies the bed's; over the loading the sleeper's work less the change of
+    what the bed stores (the dissipated part) never falls."""
+    frames, meta = run["frames"], run["meta"]
+    assert len(frames) >= 10 and all("contacts" in f for f in frames)
+    f0 = frames[0]
+    c = f0["contacts"]
+    pairs = c["j"] >= 0
+    i, j = c["i"][pairs], c["j"][pairs]
+    d = np.linalg.norm(x0[i] - x0[j], axis=1)
+    np.testing.assert_allclose(c["overlap"][pairs], radii[i] + radii[j] - d, rtol=1e-5, atol=1e-12)
+    # every overlapping pair of the exported state is in the dump, once
+    gap = radii[:, None] + radii[None, :] - np.linalg.norm(x0[:, None] - x0[None, :], axis=2)
+    np.fill_diagonal(gap, -1.0)
+    want = {(a, b) for a, b in zip(*np.nonzero(np.triu(gap > 0)))}
+    assert {(min(a, b), max(a, b)) for a, b in zip(i, j)} == want
+    # the normal force acts on i, away from j: k_n delta plus a dashpot small in a settled bed
+    n = (x0[i] - x0[j]) / d[:, None]
+    fn = np.sum(c["normal_force"][pairs] * n, axis=1)
+    assert np.median(np.abs(fn - KN * c["overlap"][pairs]) / (KN * c["overlap"][pairs])) < 0.05
+    e0 = lig.frame_energies(f0, meta)
+    assert e0["strain"] == pytest.approx(0.5 * KN * np.sum(c["overlap"][pairs] ** 2)
+                                         + 0.5 * 2 * KN * np.sum(c["overlap"][~pairs] ** 2), rel=1e-9)
+    m = 2650.0 * 4.0 / 3.0 * np.pi * radii ** 3
+    assert e0["kinetic"] == pytest.approx(0.5 * np.sum(m * np.sum(v0 ** 2, axis=1)), rel=1e-6)
+    assert e0["gravitational"] == pytest.approx(9.81 * np.sum(m * x0[:, 2]), rel=1e-9)
+    # the plate's contacts are the sleeper boundary's, on the plate's underside
+    b = meta["sleeper"]["boundary"]
+    late = frames[len(frames) // 2]["contacts"]
+    on = late["j"] == -1 - b
+    assert on.any() and np.all(late["normal_force"][on][:, 2] < 0)
+    bottom = frames[len(frames) // 2]["sleeper_centre_m"][2] - plate.half_extents[2]
+    np.testing.assert_allclose(late["point"][on][:, 2], bottom, atol=1e-9)
+    # energy: W from the sleeper log against the stored terms of the frames
+    s = run["sleeper"]
+    power = -s["contact_force_N"] * s["vz_m_s"]
+    work = np.r_[0.0, np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(s["time_s"]))]
+    stored = np.array([[e["strain"], e["kinetic"], e["gravitational"]]
+                       for e in (lig.frame_energies(f, meta) for f in frames)]).sum(axis=1)
+    w_frames = np.interp([f["time_s"] for f in frames], s["time_s"], work)
+    dissipated = w_frames - (stored - stored[0])
+    print(f"sleeper work {w_frames[-1]:.3e} J, dissipated {dissipated[-1]:.3e} J")
+    assert w_frames[-1] > 0
+    # dashpots and friction only take energy: the dissipated part never falls
+    assert np.all(np.diff(dissipated) > -0.02 * np.max(np.abs(w_frames)))
+    assert dissipated[-1] > 0

@@ -20,6 +20,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--presettle", type=float, default=0.0,
                         help="seconds the exported bed first settles under the load-start load "
                              "(it carries no shear springs; default 0: that settlement counts)")
+    parser.add_argument("--contact-frames", type=int, default=100,
+                        help="contact lists dumped evenly over the load history, for 'dem report' "
+                             "and the energies (default 100; 0: none)")
 
 
 def run(args) -> int:
@@ -29,7 +32,10 @@ def run(args) -> int:
     from loadshare.errors import InputError
 
     out = Path(args.out)
-    info = export_run(Path(args.run), out, presettle_s=args.presettle)
+    if args.contact_frames < 0:
+        raise InputError(f"--contact-frames must be 0 or more, got {args.contact_frames}")
+    info = export_run(Path(args.run), out, presettle_s=args.presettle,
+                      contact_frames=args.contact_frames)
     print(f"wrote the LIGGGHTS deck of {info['run']} ({info['n_spheres']} spheres, "
           f"{info['n_probe_grains']} at the accelerometer depth) into {out}", file=sys.stderr)
     if args.execute:

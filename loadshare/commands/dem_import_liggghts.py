@@ -1,7 +1,10 @@
 """``loadshare dem import-liggghts DIR [--json FILE]``
 
 Reads what LIGGGHTS wrote in a deck folder from ``dem export-liggghts``
-back into ``dem run``'s dataset (``DIR/dem_result.nc``) and compares it,
+back into ``dem run``'s dataset (``DIR/dem_result.nc``, with the energy
+terms) and contact snapshots (``DIR/dem_contacts.nc``, where the deck
+dumped its contacts), so that ``loadshare dem report DIR`` analyses it as a
+run, and compares it,
 as ``dem run`` does, with the measured sleeper displacement and ballast
 acceleration, and with dem_core's own run of the same bed.
 """
@@ -24,8 +27,13 @@ def run(args) -> int:
 
     deck = Path(args.deck)
     with Outputs(json=args.json) as outs:
-        ds, comp = import_run(deck)
+        ds, comp, snapshots = import_run(deck)
         write_dataset(ds, deck / "dem_result.nc")
+        if snapshots:
+            from dem_core.output import write_contact_snapshots
+
+            write_contact_snapshots(deck / "dem_contacts.nc", snapshots,
+                                    attrs={"source": "LIGGGHTS dumps read by loadshare dem import-liggghts"})
         if "per_wheel" in comp or "displacement_peak_error_pct" in comp:
             print(format_comparison(comp))
         eng = comp.get("engines")

@@ -63,6 +63,7 @@ ENERGY_TERMS = {
     "rolling": "rolling-resistance slip",
     "gravitational": "E_g, gravitational energy",
     "residual": "closure residual",
+    "dissipated": "E_d2 + E_f together, what the balance leaves (a LIGGGHTS run dumps neither)",
 }
 
 VERTICAL = {"count": 6, "thickness": 0.07, "spacing": 0.20}
@@ -191,15 +192,17 @@ def analyse_run(run: dict, *, snapshot="peak", bins=None, distinct=True, vertica
     res = run["result"]
     t = res["time"].values
     load = res["rail_seat_load_N"].values
-    try:
-        stages = detect_stages(t, load)
-    except InputError as exc:
-        raise InputError(f"rail_seat_load_N: {exc.message} (run a longer --duration)",
-                         file=run["folder"] / "dem_result.nc") from None
     energies = {name: res[f"energy_{name}_J"].values for name in ENERGY_TERMS
                 if f"energy_{name}_J" in res}
-    out["time"], out["load"], out["stages"], out["energies"] = t, load, stages, energies
-    out["energy_per_stage"] = energy_per_stage(t, energies, stages)
+    out["time"], out["load"], out["energies"] = t, load, energies
+    try:
+        out["stages"] = detect_stages(t, load)
+    except InputError as exc:
+        # the contact and displacement analyses stand without the stages (one wheel in the run)
+        out["stages"], out["energy_per_stage"] = None, {}
+        out["stages_note"] = f"no load stages: {exc.message} (a longer --duration gives them)"
+        return out
+    out["energy_per_stage"] = energy_per_stage(t, energies, out["stages"])
     return out
 
 
@@ -364,13 +367,20 @@ def render(results: list[dict], rows, vtk: dict) -> str:
         parts.append(f"<img src='data:image/png;base64,"
                      f"{_png(fg.fig_sections(used, r['label'] + ': vertical (lateral sections)', vertical_only=True))}'>")
     parts.append("<h2>Energy per load stage (Figs. 21-22)</h2>")
-    parts.append(f"<img src='data:image/png;base64,"
-                 f"{_png(fg.fig_stages({k: (r['time'], r['load'], r['stages']) for k, r in by.items()}))}'>")
-    parts.append(f"<img src='data:image/png;base64,"
-                 f"{_png(fg.fig_energy({k: (r['time'], r['energies'], r['stages']) for k, r in by.items()}, {k: v for k, v in ENERGY_TERMS.items() if k != 'residual'}))}'>")
+    staged = {k: r for k, r in by.items() if r["stages"] is not None}
+    for r in results:
+        if r["stages"] is None:
+            parts.append(f"<p>{html.escape(r['label'])}: {html.escape(r['stages_note'])}.</p>")
+    if staged:
+        parts.append(f"<img src='data:image/png;base64,"
+                     f"{_png(fg.fig_stages({k: (r['time'], r['load'], r['stages']) for k, r in staged.items()}))}'>")
+        parts.append(f"<img src='data:image/png;base64,"
+                     f"{_png(fg.fig_energy({k: (r['time'], r['energies'], r['stages']) for k, r in staged.items()}, {k: v for k, v in ENERGY_TERMS.items() if k != 'residual'}))}'>")
     from loadshare.dem.load_stages import STAGE_NAMES
 
     for r in results:
+        if r["stages"] is None:
+            continue
         terms = list(r["energy_per_stage"])
         st = r["stages"]
         body = [[f"{k + 1}: {STAGE_NAMES[k]}", f"{st.time[k]:.4f}-{st.time[k + 1]:.4f}"] +
@@ -397,7 +407,8 @@ def _jsonable(r: dict) -> dict:
                              ("mean", "variance", "max", "min", "n_particles", "counting")},
             "max_displacement_mm": 1e3 * r["max_displacement_m"],
             "median_displacement_mm": 1e3 * r["median_displacement_m"],
-            "stages": r["stages"].as_dict(),
+            "stages": r["stages"].as_dict() if r["stages"] is not None else None,
+            "stages_note": r.get("stages_note"),
             "energy_per_stage_J": {k: [float(x) for x in v] for k, v in r["energy_per_stage"].items()}}
 
 
