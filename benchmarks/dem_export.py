@@ -18,6 +18,13 @@ Usage::
 
     python benchmarks/dem_export.py                 # n 3000, 3 pairs
     python benchmarks/dem_export.py --n 8000 --pairs 5
+    python benchmarks/dem_export.py --n 1500 --tile 2   # 6000 spheres, settled once
+
+``--tile K`` lays K x K copies of the settled bed side by side in plan (the
+box K times as wide and long; the copies meet without a wall between them),
+a bed K^2 times larger without settling it: dem_core's kernels run on one
+thread below ``dem_core.simulation.PARALLEL_MIN_SPHERES`` unless told
+otherwise, and their second thread only pays off on beds of some thousands.
 """
 from __future__ import annotations
 
@@ -85,6 +92,14 @@ def settled_bed(n: int):
     return sim.positions, radii, lo, hi
 
 
+def tiled(pos, radii, lo, hi, k: int):
+    """k x k copies of a bed in plan, in a box k times as wide and long."""
+    span = np.asarray(hi, float) - np.asarray(lo, float)
+    shifts = [np.array([a * span[0], b * span[1], 0.0]) for a in range(k) for b in range(k)]
+    big_hi = (lo[0] + k * span[0], lo[1] + k * span[1], hi[2])
+    return np.vstack([pos + s for s in shifts]), np.tile(radii, k * k), lo, big_hi
+
+
 def scenario(pos, radii, lo, hi, threads):
     sim, steel = build(pos, radii, lo, hi, threads=threads)
     top = float(np.max(pos[:, 2] + radii))
@@ -122,6 +137,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=3000, help="spheres in the bed (default 3000)")
     ap.add_argument("--steps", type=int, default=2000, help="timed steps per run (default 2000)")
     ap.add_argument("--pairs", type=int, default=3, help="interleaved pairs per case (default 3)")
+    ap.add_argument("--tile", type=int, default=1,
+                    help="lay K x K copies of the settled bed side by side (default 1)")
     ap.add_argument("--chunk", type=int, default=100,
                     help="LIGGGHTS steps per force value (one run command each; default 100)")
     args = ap.parse_args(argv)
@@ -129,9 +146,11 @@ def main(argv=None) -> int:
         print("LIGGGHTS not found: apt-get install -y --no-install-recommends liggghts openmpi-bin")
         return 1
     pos, radii, lo, hi = settled_bed(args.n)
+    if args.tile > 1:
+        pos, radii, lo, hi = tiled(pos, radii, lo, hi, args.tile)
     sim, _ = scenario(pos, radii, lo, hi, 1)
     dt = 0.3 * sim.critical_timestep()
-    print(f"bed: {args.n} spheres, dt {dt:.3e} s, {args.steps} timed steps, "
+    print(f"bed: {len(radii)} spheres ({args.tile} x {args.tile} copies of {args.n}), dt {dt:.3e} s, {args.steps} timed steps, "
           f"LIGGGHTS chunks of {args.chunk} steps")
     rows = []
     for par in (1, 2):
