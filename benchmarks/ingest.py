@@ -14,7 +14,8 @@ files are in the page cache:
 * ``loadshare ingest``: the complete ingest to netCDF (parse, time checks,
   calibration, SI conversion, sha256, writing, quality pass, validation).
 
-Prints MB/s of raw CSV and peak RSS of each, and the ratio ingest/pyarrow.
+Prints MB/s of raw CSV and peak RSS of each (the child's ``VmHWM``), and
+the ratio ingest/pyarrow.
 """
 from __future__ import annotations
 
@@ -182,7 +183,9 @@ def _child(mode, folder: Path, out: Path):
     wall = time.perf_counter() - t0
     ru = resource.getrusage(resource.RUSAGE_SELF)
     cpu = ru.ru_utime + ru.ru_stime - cpu0
-    print(json.dumps({"mode": mode, "bytes": nbytes, "wall_s": wall, "cpu_s": cpu, "peak_rss": ru.ru_maxrss * 1024}))
+    # VmHWM, not ru_maxrss: a child's ru_maxrss keeps the parent's resident size from before exec
+    hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+    print(json.dumps({"mode": mode, "bytes": nbytes, "wall_s": wall, "cpu_s": cpu, "peak_rss": hwm * 1024}))
 
 
 def _run_child(mode, folder, out):
