@@ -64,11 +64,10 @@ def test_voided_sleeper_and_its_true_load(tmp_path):
 @pytest.mark.parametrize("effect,where,key,value,tol", [
     ({"effect": "time_offset", "module": "modB", "offset_ms": 4.0}, {"stream": "modB"}, "offset_ms", 4.0, 0.2),
     ({"effect": "channel_gain", "channel": "CDC3", "factor": 1.1}, {"channel": "CDC3"}, "gain", 1.1, 0.01),
-    pytest.param({"effect": "support_stiffness", "sleeper": "2", "factor": 0.5}, {"sleeper": "2"},
-                 "ballast_stiffness_ratio", 0.5, 0.04, marks=pytest.mark.xfail(
-                     strict=True, reason="the per-sleeper profile (S2 at 0.53, the others within 0.4 % of 1) "
-                                         "wins over the one soft sleeper it holds: parsimony between the two "
-                                         "forms is not yet decided right")),
+    # one soft sleeper, not the per-sleeper profile that holds it (S2 at 0.53, the others within
+    # 0.4 % of 1): the profile's six other factors do not carry their weight
+    ({"effect": "support_stiffness", "sleeper": "2", "factor": 0.5}, {"sleeper": "2"},
+     "ballast_stiffness_ratio", 0.5, 0.04),
     ({"effect": "lateral_imbalance", "fraction": 0.6}, {}, "imbalance_fraction", 0.2, 0.01),
 ])
 def test_one_effect_at_a_time(effect, where, key, value, tol, tmp_path):

@@ -277,25 +277,42 @@ def _reasons(model, data, Rc, screened, rss_s, noise):
     return out
 
 
+def _singled_out_sleeper(model, cand, f):
+    """The instrumented sleeper whose factor in a fitted profile stands
+    farthest from the profile's median (the place a one-sleeper form of the
+    same effect would sit), or None for a form without per-sleeper factors."""
+    if not hasattr(cand, "log_factor"):
+        return None
+    logs = np.asarray(cand.log_factor(f.theta[-cand.n_params:], model))[model.inst_model_idx]
+    return model.data.sleeper_labels[int(np.argmax(np.abs(logs - np.median(logs))))]
+
+
 def _with_place_explanations(model, screened, top_n):
     """The ``top_n`` best screened candidates, plus for every sensor-chain
     candidate among them the best track candidate at its channel's sleeper
     (one place effect that explains all of a sleeper's channels is weighed
     against a gain or drift on one of them), and for every many-parameter
-    form the best one-parameter form of the same effect (BIC then decides)."""
+    form the best one-parameter form of the same effect and the one at the
+    sleeper the form singles out (:func:`_parsimony_penalty` then decides)."""
     chosen = list(screened[:top_n])
     keys = {c.key for _, c, _ in chosen}
     # a many-parameter form (a stiffness profile) is weighed against the best
-    # one-parameter form of the same effect (one sleeper's stiffness)
-    for _, cand, _ in list(chosen):
+    # one-parameter form of the same effect and against that effect at the one
+    # sleeper the profile singles out (one soft sleeper read as a profile)
+    for _, cand, f in list(chosen):
         if cand.n_params > 1:
+            place = _singled_out_sleeper(model, cand, f)
+            best = True
             for item in screened:
                 c2 = item[1]
-                if c2.name == cand.name and c2.n_params == 1:
+                if c2.name == cand.name and c2.n_params == 1 and (
+                        best or (place is not None and c2.where.get("sleeper") == place)):
                     if c2.key not in keys:
                         chosen.append(item)
                         keys.add(c2.key)
-                    break
+                    if place is None or c2.where.get("sleeper") == place:
+                        break
+                    best = False
     for _, cand, _ in list(chosen):
         if cand.stage != "channel" or "channel" not in cand.where:
             continue
@@ -310,13 +327,23 @@ def _with_place_explanations(model, screened, top_n):
     return chosen
 
 
-def _parsimony_penalty(model, cand, others, threshold):
+def _parsimony_penalty(model, cand, others, threshold, rss=None, min_gain=0.2):
     """A sensor-chain effect on one channel of sleeper ``k`` is ranked behind a
     track effect at ``k``, and a many-parameter form of an effect (a stiffness
-    profile) behind its one-parameter form (one sleeper's stiffness), unless it
-    lowers BIC by ``threshold`` more."""
-    if cand.n_params > 1 and any(o.name == cand.name and o.n_params == 1 for o in others):
-        return float(threshold)
+    profile) behind its one-parameter forms (one sleeper's stiffness), unless it
+    lowers BIC by ``threshold`` more.  ``rss`` (candidate key -> joint-fit
+    residual sum of squares): a many-parameter form that does not take
+    ``min_gain`` of what its best one-parameter form leaves is ranked behind
+    it whatever BIC says (its extra parameters must each carry weight, as an
+    effect must where it acts: ``LoopSettings.min_local_gain``)."""
+    if cand.n_params > 1:
+        simple = [o for o in others if o.name == cand.name and o.n_params == 1]
+        if simple and rss is not None and cand.key in rss:
+            best = min(rss.get(o.key, np.inf) for o in simple)
+            if rss[cand.key] > (1.0 - min_gain) * best:
+                return np.inf
+        if simple:
+            return float(threshold)
     if cand.stage != "channel" or "channel" not in cand.where:
         return 0.0
     lab = model.data.channels[model.channel_index(cand.where["channel"])].sleeper
@@ -456,7 +483,9 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
             p_old = LoopModel.N_BASE + sum(e.n_params for e in effects)
             dB = delta_bic(cur, fj, p_old, p_old + cand.n_params, tau)
             joint.append((dB, cand, fj, tau))
-        joint.sort(key=lambda t: t[0] + _parsimony_penalty(model, t[1], [c for _, c, _, _ in joint], st.bic_threshold))
+        rss_j = {c.key: fj_.rss for _, c, fj_, _ in joint}
+        joint.sort(key=lambda t: t[0] + _parsimony_penalty(model, t[1], [c for _, c, _, _ in joint], st.bic_threshold,
+                                                           rss_j, st.min_local_gain))
         accepted = False
         for dB, cand, fj, tau in joint:
             lg, expl = _local_gain(model, effects, cur, cand, fj, P)
