@@ -105,6 +105,24 @@ def test_one_sided_void_is_named_on_its_side(tmp_path):
     assert j["rmse_after_mm"] < 0.3 * j["rmse_before_mm"]
 
 
+def test_a_stiffness_wave_beyond_the_instrumented_sleepers(tmp_path):
+    """A sinusoidal support (a form outside the library) runs on past both ends of the
+    instrumented zone: the per-sleeper profile with the unmeasured neighbour beyond
+    each end takes it (the end sleepers' deflection depends on their neighbours'
+    support; without them the corrected ratios were 6.3 pp off and 8.4 x the noise
+    floor was left)."""
+    res = campaign("clean", [{"effect": "support_stiffness", "profile": "sinusoidal", "amplitude": 0.35,
+                              "wavelength_m": 3.0}], 9, n_passages=3, n_wagons=1)
+    r, j = loop(res, tmp_path)
+    assert [a["effect"] for a in j["accepted"]][:1] == ["support_stiffness"]
+    assert j["accepted"][0]["where"] == {"profile": "per_sleeper+1"}
+    errs = [np.max(np.abs(np.array(sh["corrected_pct"])
+                          - np.array(res.truth["single_axle"]["by_sleeper"][lab]["eq2_pct"])))
+            for lab, sh in j["sharing"]["single_axle"]["by_sleeper"].items()]
+    assert max(errs) < 4.5
+    assert j["rmse_after_mm"] < 6.0 * j["noise_floor_mm"]
+
+
 def test_wheel_flat_is_located_not_explained(tmp_path):
     # axle 7 of the train is the second axle of the first wagon
     r, j = loop(campaign("clean", [{"effect": "wheel_flat", "axle": 7}], 26), tmp_path)

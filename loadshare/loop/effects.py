@@ -356,13 +356,15 @@ class StiffnessProfile(Effect):
     Legendre polynomials ``P_1 .. P_order`` of ``xi = (x - x_c) / h``
     (``h`` half the instrumented span plus one spacing; ``xi`` held at +-1
     beyond, so the ends continue level), or ``basis="per_sleeper"`` one
-    factor at every instrumented sleeper (the sleepers beyond keep ``k0``).
+    factor at every instrumented sleeper and at the ``reach`` unmeasured
+    sleepers beyond each end (the sleepers farther out keep ``k0``: the
+    support of an end sleeper's neighbours shapes its deflection too).
     ``a`` are log stiffness ratios (0: uniform)."""
 
     name = "support_stiffness"
     stage = "stiffness"
 
-    def __init__(self, model, basis="legendre", order=3):
+    def __init__(self, model, basis="legendre", order=3, reach=0):
         self.basis = basis
         d = model.data
         x = model.x_model
@@ -373,14 +375,24 @@ class StiffnessProfile(Effect):
             names = tuple(f"a{i}" for i in range(1, order + 1))
             super().__init__({"profile": f"legendre{order}"})
         elif basis == "per_sleeper":
-            self.B = np.zeros((x.size, len(d.sleeper_labels)))
-            for j, v in enumerate(model.inst_model_idx):
+            idx = np.asarray(model.inst_model_idx)
+            order_x = np.argsort(x[idx])
+            first, last = d.sleeper_labels[order_x[0]], d.sleeper_labels[order_x[-1]]
+            lo, hi = int(idx.min()), int(idx.max())
+            cols = list(idx) + [lo - k for k in range(1, reach + 1)] + [hi + k for k in range(1, reach + 1)]
+            labels = list(d.sleeper_labels) + [f"beyond_{first}" + (f"_{k}" if k > 1 else "")
+                                               for k in range(1, reach + 1)] \
+                + [f"beyond_{last}" + (f"_{k}" if k > 1 else "") for k in range(1, reach + 1)]
+            self.B = np.zeros((x.size, len(cols)))
+            for j, v in enumerate(cols):
                 self.B[v, j] = 1.0
-            names = tuple(f"log_ratio_{lab}" for lab in d.sleeper_labels)
-            super().__init__({"profile": "per_sleeper"})
+            self.labels = labels
+            names = tuple(f"log_ratio_{lab}" for lab in labels)
+            super().__init__({"profile": "per_sleeper" if reach == 0 else f"per_sleeper+{reach}"})
         else:
             raise ValueError(f"unknown basis {basis!r}")
         self.param_names = names
+        self.labels = getattr(self, "labels", list(d.sleeper_labels))
         m = len(names)
         self.starts = (tuple([0.0] * m),)
         self.lower = tuple([np.log(0.05)] * m)
@@ -397,17 +409,26 @@ class StiffnessProfile(Effect):
         (instrumented sleepers, label order) in least squares."""
         A = self.B[self._inst]
         a, *_ = np.linalg.lstsq(A, np.asarray(log_ratios, float), rcond=None)
+        n = len(self._inst)
+        if self.basis == "per_sleeper" and self.B.shape[1] > n:
+            # an unmeasured neighbour starts level with the end sleeper it adjoins
+            ends = {int(v): float(r) for v, r in zip(self._inst, log_ratios)}
+            for j in range(n, self.B.shape[1]):
+                v = int(np.argmax(self.B[:, j]))
+                a[j] = ends[min(ends, key=lambda e: abs(e - v))]
         return np.clip(a, self.lower, self.upper)
 
     def report(self, p, model):
-        f = np.exp(self.B @ np.asarray(p, float))[model.inst_model_idx]
+        idx = list(model.inst_model_idx) + [int(np.argmax(self.B[:, j]))
+                                            for j in range(len(model.data.sleeper_labels), self.B.shape[1])]
+        f = np.exp(self.B @ np.asarray(p, float))[idx]
         kp = model.k_pad_fitted()
         k = f * model.k0()
         kb0 = 1.0 / (1.0 / model.k0() - 1.0 / kp) if kp > model.k0() else float("nan")
         with np.errstate(divide="ignore"):
             kb = np.where(kp > k, 1.0 / np.maximum(1.0 / k - 1.0 / kp, 1e-300), np.inf)
-        out = {f"stiffness_ratio_{lab}": float(v) for lab, v in zip(model.data.sleeper_labels, f)}
-        out.update({f"ballast_stiffness_ratio_{lab}": float(v / kb0) for lab, v in zip(model.data.sleeper_labels, kb)})
+        out = {f"stiffness_ratio_{lab}": float(v) for lab, v in zip(self.labels, f)}
+        out.update({f"ballast_stiffness_ratio_{lab}": float(v / kb0) for lab, v in zip(self.labels, kb)})
         return out
 
 
@@ -654,7 +675,8 @@ register_effect(NonlinearSupport, scope="sleeper", candidates=lambda model, s: [
 register_effect(SupportDamping, scope="sleeper")
 register_effect(StiffnessGradient, scope="track")
 register_effect(StiffnessProfile, scope="track", candidates=lambda model, _: [
-    StiffnessProfile(model, "legendre", 3), StiffnessProfile(model, "per_sleeper")])
+    StiffnessProfile(model, "legendre", 3), StiffnessProfile(model, "per_sleeper"),
+    StiffnessProfile(model, "per_sleeper", reach=1)])
 register_effect(NonlinearSupport, scope="track", candidates=lambda model, _: [NonlinearSupport(None, _s_ref(model))])
 register_effect(LateralImbalance, scope="track")
 register_effect(ChannelGain, scope="channel")
