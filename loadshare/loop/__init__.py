@@ -288,13 +288,28 @@ def _singled_out_sleeper(model, cand, f):
 
 
 def _with_place_explanations(model, screened, top_n):
-    """The ``top_n`` best screened candidates, plus for every sensor-chain
+    """The ``top_n`` best screened candidates (the profiles of one effect
+    counted once), plus for every sensor-chain
     candidate among them the best track candidate at its channel's sleeper
     (one place effect that explains all of a sleeper's channels is weighed
     against a gain or drift on one of them), and for every many-parameter
     form the best one-parameter form of the same effect and the one at the
     sleeper the form singles out (:func:`_parsimony_penalty` then decides)."""
-    chosen = list(screened[:top_n])
+    # the profiles of one effect (legendre, per sleeper, ...) are one explanation
+    # in several shapes: they fill one of the top_n places together, so that they
+    # never crowd out another effect
+    chosen, families = [], set()
+    for item in screened:
+        c = item[1]
+        profile = "profile" in c.where
+        family = (c.name, "profile") if profile else c.key
+        if family in families:
+            if profile:
+                chosen.append(item)
+            continue
+        if len(families) < top_n:
+            families.add(family)
+            chosen.append(item)
     keys = {c.key for _, c, _ in chosen}
     # a many-parameter form (a stiffness profile) is weighed against the best
     # one-parameter form of the same effect and against that effect at the one
@@ -483,8 +498,10 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
             p_old = LoopModel.N_BASE + sum(e.n_params for e in effects)
             dB = delta_bic(cur, fj, p_old, p_old + cand.n_params, tau)
             joint.append((dB, cand, fj, tau))
+        # (the candidates listed before sorting: list.sort empties the list while it runs)
         rss_j = {c.key: fj_.rss for _, c, fj_, _ in joint}
-        joint.sort(key=lambda t: t[0] + _parsimony_penalty(model, t[1], [c for _, c, _, _ in joint], st.bic_threshold,
+        rivals = [c for _, c, _, _ in joint]
+        joint.sort(key=lambda t: t[0] + _parsimony_penalty(model, t[1], rivals, st.bic_threshold,
                                                            rss_j, st.min_local_gain))
         accepted = False
         for dB, cand, fj, tau in joint:
