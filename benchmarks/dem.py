@@ -35,6 +35,9 @@ Usage::
     python benchmarks/dem.py            # --quick: N = 10,000 (default)
     python benchmarks/dem.py --full     # N = 10,000 and 50,000
     python benchmarks/dem.py --profile  # also time dem_core's phases
+    python benchmarks/dem.py clumps [--clumps 300 --balls 8 --pairs 3]
+                                        # the clump-bed case against LAMMPS
+                                        # (benchmarks/dem_clumps.py)
 
 LIGGGHTS is the Debian package ``liggghts``; when the executable is missing
 the script installs it with ``apt-get update && apt-get install -y liggghts``
@@ -415,6 +418,12 @@ def settled_packing(n: int, settle_with: str, lig_exe: str | None) -> dict:
 # --- main --------------------------------------------------------------------
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["clumps"]:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import dem_clumps
+
+        return dem_clumps.main(argv[1:])
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     g = ap.add_mutually_exclusive_group()
