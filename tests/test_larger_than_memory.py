@@ -1,11 +1,15 @@
 """Ingest and share a campaign several times larger than the memory they are allowed.
 
 A child process first ingests and shares a short campaign (every kernel
-compiled, every library mapped) and takes its peak address space as the
-baseline; it then limits its address space (``RLIMIT_AS``) to the baseline
-plus a margin several times smaller than the long campaign, ingests and
-shares the long one (the same trains, with quiet continuous logging between
-them; twice the short one's length), checks that its peak resident memory
+compiled, every library mapped, every buffer a block or a chunk fills
+allocated once) and takes its peak address space as the baseline (the peak,
+not what is mapped afterwards: how much the allocator hands back after the
+short run varies by some 60 MiB with the process's history, e.g. numba
+caches loaded or compiled); it then limits its address space
+(``RLIMIT_AS``) to the baseline plus a margin many times smaller than the
+long campaign, ingests and
+shares the long one (the same trains, with four times the short one's quiet
+continuous logging between them), checks that its peak resident memory
 (``VmHWM``) exceeds the short one's by less than the margin, shows that the
 limit bites (an array of the signals' size does not fit; the check allocates
 with numpy because HDF5 is unusable after an allocation fails inside it), lifts the limit and
@@ -23,9 +27,10 @@ from pathlib import Path
 
 import pytest
 
-# bytes of address space above the baseline: a long campaign needs about 12 MiB more than the
-# short one (a few chunks and windows that a short campaign does not fill), its signals ~7x this
-MARGIN = 24 << 20
+# bytes of address space above the baseline: the long campaign (four times the short one's
+# quiet logging) peaks about 30 MiB higher in resident memory (measured: 447-454 -> 477-483
+# MiB); its raw logs are about 11x this margin, its signals about 5x
+MARGIN = 40 << 20
 
 CHILD = textwrap.dedent('''
     import json, resource, sys
@@ -62,6 +67,7 @@ CHILD = textwrap.dedent('''
 
     ingest_share(small, work / "small.nc")
     base = vm_peak()
+    peak_small = base
     hwm_small = status("VmHWM")
     soft, hard = resource.getrlimit(resource.RLIMIT_AS)
     resource.setrlimit(resource.RLIMIT_AS, (base + margin, hard))
@@ -72,6 +78,7 @@ CHILD = textwrap.dedent('''
     lazy = data_schema.open_campaign(work / "big.nc", time_index=False)
     whole = sum(int(v.nbytes) for s in data_schema.streams(lazy)
                 for v in lazy["signals/" + s].to_dataset().data_vars.values())
+    room = base + margin - status("VmSize")
     try:
         held = np.ones(whole // 8, dtype=np.float64)
         whole_fits = True
@@ -82,6 +89,7 @@ CHILD = textwrap.dedent('''
     tree = data_schema.open_campaign(work / "big.nc")
     reference = ratios(compute_sharing(tree, cfg).to_json())
     print(json.dumps({"base": base, "limited": limited, "reference": reference, "whole_fits": whole_fits, "whole": whole,
+                      "room": room, "peak_small": peak_small,
                       "hwm_small": hwm_small, "hwm_big": hwm_big, "nc_bytes": (work / "big.nc").stat().st_size}))
 ''')
 
@@ -102,8 +110,7 @@ def test_ingest_and_share_under_a_memory_limit(tmp_path):
     # streams of several read slices and chunks, as the long one: every buffer bounded by the
     # slice or the chunk is full in the baseline, so the margin is left for what grows with length
     _campaign(tmp_path / "short", 135.0)
-    raw_bytes = _campaign(tmp_path / "long", 270.0)
-    assert raw_bytes > 8 * MARGIN
+    raw_bytes = _campaign(tmp_path / "long", 540.0)
     env = dict(os.environ, MALLOC_ARENA_MAX="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                MKL_NUM_THREADS="1", NUMBA_NUM_THREADS="1",
                PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1]), os.environ.get("PYTHONPATH", "")]))
@@ -111,9 +118,13 @@ def test_ingest_and_share_under_a_memory_limit(tmp_path):
                           str(tmp_path), str(MARGIN)], capture_output=True, text=True, env=env, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
     out = json.loads(run.stdout.strip().splitlines()[-1])
-    assert not out["whole_fits"], "the memory limit does not bite: the test proves nothing"
-    assert out["whole"] > 4 * MARGIN
+    mib = {k: out[k] >> 20 for k in ("base", "room", "whole", "hwm_small", "hwm_big")}
+    print("MiB:", mib)
+    # the signals whole are larger than the room the limit leaves, and do not fit in it
+    assert out["whole"] > out["room"], mib
+    assert not out["whole_fits"], ("the memory limit does not bite: the test proves nothing", mib)
+    assert raw_bytes > 10 * MARGIN
     assert out["limited"] == out["reference"]
     assert out["nc_bytes"] > 6 * MARGIN  # float32 in the file, the loggers' doubles in the raw logs
     # resident memory too: the long campaign's peak is the short one's, within the margin
-    assert out["hwm_big"] - out["hwm_small"] < MARGIN, (out["hwm_small"] >> 20, out["hwm_big"] >> 20)
+    assert out["hwm_big"] - out["hwm_small"] < MARGIN, mib
