@@ -202,8 +202,7 @@ def time_lammps(sim, ranks, steps, dt, warmup=200):
         v = np.loadtxt(tmp / "final.dump", skiprows=9, ndmin=2)[:, 1:4]
         return float(loops[-1][0]) / int(loops[-1][2]), float(np.max(np.linalg.norm(v, axis=1)))
     finally:
-        if not os.environ.get("KEEP_LAMMPS"):
-            shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def main(argv=None) -> int:
@@ -228,7 +227,7 @@ def main(argv=None) -> int:
         ours, theirs, ratios = [], [], []
         for k in range(args.pairs):
             a, sim = time_dem_core(template, pos, quat, lo, hi, par, args.steps, dt)
-            b, v_lammps = time_lammps(build(template, pos, quat, lo, hi), par, args.steps, dt)
+            b, v_lammps = time_lammps(probe, par, args.steps, dt)
             v_ours = float(np.max(np.linalg.norm(sim.velocities, axis=1)))
             ours.append(a)
             theirs.append(b)

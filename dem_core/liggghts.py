@@ -572,7 +572,7 @@ def read_run(directory) -> dict:
                 s = res["sleeper"]
                 centre = np.array(meta["sleeper"]["centre_m"], float)
                 centre[2] = np.interp(frame["time_s"], s["time_s"], s["z_m"])
-            walls = _local_rows(wall_dumps[step]) if step in wall_dumps else np.zeros((0, 13))
+            walls = _local_rows(wall_dumps[step]) if step in wall_dumps else np.zeros((0, _CONTACT_COLUMNS))
             frame["contacts"] = _frame_contacts(_local_rows(pair_dumps[step]), walls, frame, meta,
                                                 centre)
             frame["sleeper_centre_m"] = centre

@@ -197,9 +197,10 @@ def import_run(deck) -> tuple[xr.Dataset, dict, dict]:
                      "source": "LIGGGHTS deck written by dem_core.liggghts", "run": info["run"],
                      "n_particles": info["n_spheres"], "engine": "LIGGGHTS"})
     ours = deck / "dem_core_dem_result.nc"
-    t_peak = None
+    t_peak, dc_disp = None, None
     if ours.is_file():
         with xr.open_dataset(ours) as dc_ds:
+            dc_disp = (dc_ds["time"].values, dc_ds["sleeper_displacement_m"].values)
             ds.attrs.update({k: dc_ds.attrs[k] for k in ("campaign", "passage", "sleeper")
                              if k in dc_ds.attrs})
             # its own label in a report beside dem_core's run of the same bed
@@ -223,10 +224,8 @@ def import_run(deck) -> tuple[xr.Dataset, dict, dict]:
         if (deck / "dem_comparison.json").is_file():
             wt = json.loads((deck / "dem_comparison.json").read_text()).get("wheel_times_s")
         out = compare(meas, ds, wheel_times_s=None if wt is None else np.asarray(wt, float))
-    if ours.is_file():
-        with xr.open_dataset(ours) as dc_ds:
-            d_dc = dc_ds["sleeper_displacement_m"].values
-            t_dc = dc_ds["time"].values
+    if dc_disp is not None:
+        t_dc, d_dc = dc_disp
         d_lig = np.interp(t_dc, t, ds["sleeper_displacement_m"].values)
         peak = float(np.max(np.abs(d_dc)))
         out["engines"] = {

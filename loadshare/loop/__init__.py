@@ -317,17 +317,12 @@ def _with_place_explanations(model, screened, top_n):
     for _, cand, f in list(chosen):
         if cand.n_params > 1:
             place = _singled_out_sleeper(model, cand, f)
-            best = True
-            for item in screened:
-                c2 = item[1]
-                if c2.name == cand.name and c2.n_params == 1 and (
-                        best or (place is not None and c2.where.get("sleeper") == place)):
-                    if c2.key not in keys:
-                        chosen.append(item)
-                        keys.add(c2.key)
-                    if place is None or c2.where.get("sleeper") == place:
-                        break
-                    best = False
+            simple = [item for item in screened if item[1].name == cand.name and item[1].n_params == 1]
+            at_place = [item for item in simple if place is not None and item[1].where.get("sleeper") == place]
+            for item in simple[:1] + at_place[:1]:
+                if item[1].key not in keys:
+                    chosen.append(item)
+                    keys.add(item[1].key)
     for _, cand, _ in list(chosen):
         if cand.stage != "channel" or "channel" not in cand.where:
             continue
