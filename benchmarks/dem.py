@@ -28,7 +28,11 @@ warm-up (JIT compilation and the first neighbour build excluded from the
 timing in both codes).
 
 Figure of merit: sphere-steps per second, N * steps / loop wall time, on 1
-and 2 threads (numba threads for dem_core, MPI ranks for LIGGGHTS).
+and 2 threads (numba threads for dem_core, MPI ranks for LIGGGHTS).  The two
+codes run interleaved, dem_core, LIGGGHTS, dem_core, ... (``--pairs``); the
+ratio printed is the median of the per-pair ratios with their range
+(``benchmarks/interleave.py``), because this machine's speed drifts within
+minutes.
 
 Usage::
 
@@ -51,6 +55,7 @@ import math
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -70,6 +75,9 @@ if str(ROOT) not in sys.path:       # run as a script from anywhere
 # default layer (TBB where libtbb is installed, as LIGGGHTS's package pulls in)
 # and the many short parallel regions per step cost noticeably more.
 import dem_core  # noqa: E402,F401
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from interleave import interleave  # noqa: E402
 
 # --- the scenario ----------------------------------------------------------
 D = 2.5e-3            # m
@@ -420,7 +428,6 @@ def settled_packing(n: int, settle_with: str, lig_exe: str | None) -> dict:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["clumps"]:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
         import dem_clumps
 
         return dem_clumps.main(argv[1:])
@@ -439,8 +446,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-install", action="store_true", help="do not apt-get install LIGGGHTS")
     ap.add_argument("--profile", action="store_true", help="print dem_core phase timings")
     ap.add_argument("--json", type=str, default=None, help="write the results here")
-    ap.add_argument("--repeat", type=int, default=1,
-                    help="time each case this many times and keep the fastest (shared machines)")
+    ap.add_argument("--pairs", type=int, default=3,
+                    help="interleaved dem_core / LIGGGHTS pairs per case; the ratio is the median "
+                         "of the per-pair ratios (default 3)")
     args = ap.parse_args(argv)
 
     sizes = [10_000, 50_000] if args.full else [10_000]
@@ -460,20 +468,35 @@ def main(argv=None) -> int:
               f"(load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)", flush=True)
         row = {"n": n, "steps": steps}
         for t in threads:
-            if lig:
-                r = max((run_liggghts(lig, pos, lo, hi, steps, t) for _ in range(args.repeat)),
-                        key=lambda d: d["sphere_steps_per_s"])
-                row[f"liggghts_{t}"] = r["sphere_steps_per_s"]
-                print(f"  LIGGGHTS  {t} rank{'s' if t > 1 else ' '}  : "
-                      f"{r['sphere_steps_per_s']:.3e} sphere-steps/s  ({r['loop_s']:.2f} s)", flush=True)
-            if not args.no_dem_core:
-                r = max((run_dem_core(pos, lo, hi, steps, t) for _ in range(args.repeat)),
-                        key=lambda d: d["sphere_steps_per_s"])
-                row[f"dem_core_{t}"] = r["sphere_steps_per_s"]
-                row["dem_core_state_bytes_per_particle"] = r["state_bytes_per_particle"]
-                row["dem_core_rss_bytes_per_particle"] = r["rss_growth_bytes_per_particle"]
-                print(f"  dem_core  {t} thread{'s' if t > 1 else ' '}: "
-                      f"{r['sphere_steps_per_s']:.3e} sphere-steps/s  ({r['loop_s']:.2f} s)", flush=True)
+            last = {}
+
+            def ours(t=t):
+                last["dem_core"] = run_dem_core(pos, lo, hi, steps, t)
+                return last["dem_core"]["sphere_steps_per_s"]
+
+            def theirs(t=t):
+                return run_liggghts(lig, pos, lo, hi, steps, t)["sphere_steps_per_s"]
+
+            def show(k, a, b, t=t):
+                print(f"  {t} thread(s)/rank(s), pair {k}: dem_core {a:.3e}, LIGGGHTS {b:.3e} "
+                      f"sphere-steps/s, ratio {a / b:.2f}", flush=True)
+
+            if lig and not args.no_dem_core:
+                runs = interleave(ours, theirs, args.pairs, show)
+                row[f"dem_core_{t}"], row[f"liggghts_{t}"] = runs.median_a, runs.median_b
+                row[f"ratio_{t}"] = runs.ratio
+                row[f"ratio_{t}_range"] = runs.ratio_range
+            else:
+                one = theirs if lig else ours
+                rates = [one() for _ in range(args.pairs)]
+                row[f"{'liggghts' if lig else 'dem_core'}_{t}"] = statistics.median(rates)
+            if "dem_core" in last:
+                row["dem_core_state_bytes_per_particle"] = last["dem_core"]["state_bytes_per_particle"]
+                row["dem_core_rss_bytes_per_particle"] = last["dem_core"]["rss_growth_bytes_per_particle"]
+            for code in ("liggghts", "dem_core"):
+                if f"{code}_{t}" in row:
+                    print(f"  {code:9s} {t} thread(s)/rank(s): {row[f'{code}_{t}']:.3e} sphere-steps/s "
+                          f"(median of {args.pairs})", flush=True)
         if not args.no_dem_core:
             import numba
             row["numba_threading_layer"] = numba.threading_layer()
@@ -486,9 +509,10 @@ def main(argv=None) -> int:
                 for k, val in prof.items():
                     print(f"    {k:32s} {val:.4g}")
         for t in threads:
-            if f"liggghts_{t}" in row and f"dem_core_{t}" in row:
-                row[f"ratio_{t}"] = row[f"dem_core_{t}"] / row[f"liggghts_{t}"]
-                print(f"  dem_core / LIGGGHTS on {t}: {row[f'ratio_{t}']:.2f}")
+            if f"ratio_{t}" in row:
+                r_lo, r_hi = row[f"ratio_{t}_range"]
+                print(f"  dem_core / LIGGGHTS sphere-steps/s on {t}: {row[f'ratio_{t}']:.2f} "
+                      f"(median of {args.pairs} interleaved pairs, range {r_lo:.2f}-{r_hi:.2f})")
         for code in ("dem_core", "liggghts"):
             if f"{code}_1" in row and f"{code}_2" in row:
                 row[f"{code}_speedup_2"] = row[f"{code}_2"] / row[f"{code}_1"]

@@ -49,7 +49,6 @@ import math
 import os
 import re
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -66,6 +65,9 @@ if str(ROOT) not in sys.path:
 import dem_core as dc  # noqa: E402  (before numba threads start)
 from dem_core.output import particle_arrays  # noqa: E402
 from dem_core.quaternion import quat_mul  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from interleave import interleave  # noqa: E402
 
 SIZE = 0.04           # stone length, m
 DENSITY = 2650.0      # kg/m^3
@@ -224,19 +226,24 @@ def main(argv=None) -> int:
           f"{args.steps} timed steps")
     rows = []
     for par in (int(v) for v in args.threads.split(",")):
-        ours, theirs, ratios = [], [], []
-        for k in range(args.pairs):
+        last = {}
+
+        def ours(par=par):
             a, sim = time_dem_core(template, pos, quat, lo, hi, par, args.steps, dt)
-            b, v_lammps = time_lammps(probe, par, args.steps, dt)
-            v_ours = float(np.max(np.linalg.norm(sim.velocities, axis=1)))
-            ours.append(a)
-            theirs.append(b)
-            ratios.append(a / b)
-            print(f"  {par} thread(s)/rank(s), pair {k + 1}: dem_core {1e3 * a:.3f} ms/step, "
+            last["v"] = float(np.max(np.linalg.norm(sim.velocities, axis=1)))
+            return a
+
+        def theirs(par=par):
+            b, last["v_lammps"] = time_lammps(probe, par, args.steps, dt)
+            return b
+
+        def show(k, a, b, par=par):
+            print(f"  {par} thread(s)/rank(s), pair {k}: dem_core {1e3 * a:.3f} ms/step, "
                   f"LAMMPS {1e3 * b:.3f} ms/step, ratio {a / b:.2f}; fastest ball at the end "
-                  f"{1e3 * v_ours:.2f} / {1e3 * v_lammps:.2f} mm/s", flush=True)
-        rows.append((par, statistics.median(ours), statistics.median(theirs), statistics.median(ratios),
-                     min(ratios), max(ratios)))
+                  f"{1e3 * last['v']:.2f} / {1e3 * last['v_lammps']:.2f} mm/s", flush=True)
+
+        runs = interleave(ours, theirs, args.pairs, show)
+        rows.append((par, runs.median_a, runs.median_b, runs.ratio, *runs.ratio_range))
     print("\n| threads / ranks | dem_core ms/step | LAMMPS ms/step | dem_core/LAMMPS, median of pairs "
           "| range | dem_core ball-steps/s | LAMMPS ball-steps/s | dem_core us per clump-step |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import statistics
 import sys
 import tempfile
 import time
@@ -46,6 +45,9 @@ if str(ROOT) not in sys.path:
 import dem_core as dc  # noqa: E402  (before numba threads start)
 from dem_core import liggghts as lig  # noqa: E402
 from dem_core.packing import random_nonoverlapping  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from interleave import interleave  # noqa: E402
 
 R_SMALL, R_LARGE = 0.004, 0.0048
 
@@ -154,17 +156,14 @@ def main(argv=None) -> int:
           f"LIGGGHTS chunks of {args.chunk} steps")
     rows = []
     for par in (1, 2):
-        ratios, ours, theirs = [], [], []
-        for k in range(args.pairs):
-            a = time_dem_core(pos, radii, lo, hi, par, args.steps, dt)
-            b = time_liggghts(pos, radii, lo, hi, par, args.steps, dt, args.chunk)
-            ours.append(a)
-            theirs.append(b)
-            ratios.append(a / b)
-            print(f"  {par} thread(s)/rank(s), pair {k + 1}: dem_core {1e3 * a:.3f} ms/step, "
+        def show(k, a, b, par=par):
+            print(f"  {par} thread(s)/rank(s), pair {k}: dem_core {1e3 * a:.3f} ms/step, "
                   f"LIGGGHTS {1e3 * b:.3f} ms/step, ratio {a / b:.2f}", flush=True)
-        rows.append((par, statistics.median(ours), statistics.median(theirs),
-                     statistics.median(ratios), min(ratios), max(ratios)))
+
+        runs = interleave(lambda: time_dem_core(pos, radii, lo, hi, par, args.steps, dt),
+                          lambda: time_liggghts(pos, radii, lo, hi, par, args.steps, dt, args.chunk),
+                          args.pairs, show)
+        rows.append((par, runs.median_a, runs.median_b, runs.ratio, *runs.ratio_range))
     print("\n| threads / ranks | dem_core ms/step (median) | LIGGGHTS ms/step (median) | "
           "dem_core/LIGGGHTS, median of pairs | range |")
     print("| --- | --- | --- | --- | --- |")
