@@ -112,3 +112,51 @@ def test_calibrate_reports_sweep_and_errors(monkeypatch):
     assert abs(res["error_deg"]["with_rolling_resistance"]) < 1e-9
     assert cal["within_tolerance"]
     json.dumps(res)
+
+
+def test_calibrate_refines_a_missed_confirmation_and_averages_seeds(monkeypatch):
+    # a curved angle(mu_r) makes the straight-line interpolation miss by
+    # 0.75 deg; the confirming point joins the curve and the next value is
+    # inside 0.5 deg.  Seeds scatter the angle by +-0.3 deg, which the mean
+    # of two repeats cancels.
+    import loadshare.dem.sand_calibration as sc
+
+    def fake(cfg, progress=None):
+        a = 9.0 + 10.0 * (cfg.mu - 0.4) + 400.0 * cfg.mu_r ** 2 + 0.3 * (-1) ** cfg.seed
+        h = 0.04 * math.tan(math.radians(a))
+        return sc.PourResult(cfg, np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), h, a, a, 100, False,
+                             0.1, 10, 1.0, 0.0)
+
+    monkeypatch.setattr(sc, "run_pour", fake)
+    res = calibrate(PourConfig(seed=2), frictions=[0.4, 0.55, 0.7], rolling=[0.1, 0.2, 0.3],
+                    repeats=2, refine=2)
+    cal = res["calibrated"]
+    assert len(cal["checks"]) == 2
+    first, second = cal["checks"]
+    assert first["mu_r"] == pytest.approx(0.2 + 0.1 * (33.0 - 28.0) / 20.0, abs=0.01)
+    assert abs(first["angle_eq4_deg"] - 33.0) > 0.5
+    assert abs(second["angle_eq4_deg"] - 33.0) <= 0.5
+    assert cal["mu_r"] == second["mu_r"] and cal["within_tolerance"]
+    assert cal["repeats"] == 2 and cal["angle_eq4_std_deg"] == pytest.approx(0.6 / math.sqrt(2))
+    assert [r["seed"] for r in res["sweep"] if r["stage"].startswith("check")] == [2, 3, 2, 3]
+    # no refinement asked: the first confirmation stands, outside the tolerance
+    once = calibrate(PourConfig(seed=2), frictions=[0.4, 0.55, 0.7], rolling=[0.1, 0.2, 0.3],
+                     repeats=2, refine=0)
+    assert len(once["calibrated"]["checks"]) == 1 and not once["calibrated"]["within_tolerance"]
+
+
+def test_bracketed_root_interpolates_extrapolates_and_limits():
+    from loadshare.dem.sand_calibration import bracketed_root
+
+    # the closest points either side of 33 (not the first crossing of a noisy curve)
+    pts = [(0.0, 7.5), (0.1, 27.8), (0.12, 34.0), (0.132, 33.7), (0.2, 46.2)]
+    assert bracketed_root(pts, 33.0) == pytest.approx(0.1 + 0.032 * (33.0 - 27.8) / (33.7 - 27.8))
+    # not bracketed: a secant through the two nearest, 0.1 -> 27.8 and 0.15 -> 31.3
+    assert bracketed_root([(0.0, 7.5), (0.1, 27.8), (0.15, 31.3)], 33.0) == pytest.approx(
+        0.15 + 0.05 * 1.7 / 3.5)
+    # a far target is held within twice the tried span, never below the lower bound
+    assert bracketed_root([(0.1, 20.0), (0.15, 20.5)], 33.0) == pytest.approx(0.2)
+    assert bracketed_root([(0.1, 40.0), (0.15, 45.0)], 0.0) == pytest.approx(0.05)
+    assert bracketed_root([(0.3, 40.0), (0.35, 45.0)], 0.0, lower=0.28) == 0.28
+    assert bracketed_root([(0.1, 20.0)], 33.0) is None
+    assert bracketed_root([(0.1, 20.0), (0.2, 20.0)], 33.0) is None

@@ -55,6 +55,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-check", action="store_true",
                         help="skip the confirming pour at the calibrated values")
     parser.add_argument("--seed", type=int, default=d.seed, help="seed of the pour")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="confirming pours at the calibrated values, seeds SEED, SEED+1, ...; "
+                             "their mean Eq. 4 angle is the result (the laboratory averages 5; default 1)")
+    parser.add_argument("--refine", type=int, default=2,
+                        help="times a confirming angle outside +-0.5 deg joins the curve and the "
+                             "value is re-interpolated and confirmed again (default 2)")
     parser.add_argument("--threads", type=int, default=None,
                         help="numba threads per pour (default: 1 below 4000 grains)")
     parser.add_argument("--jobs", type=int, default=1,
@@ -85,19 +91,22 @@ def run(args) -> int:
     from loadshare.dem.sand_calibration import (LAB_ANGLE_DEG, calibrate, estimate_seconds,
                                                 format_table)
 
-    if args.jobs < 1:
-        raise InputError("must be at least 1", key="--jobs")
+    for key, val, least in (("--jobs", args.jobs, 1), ("--repeats", args.repeats, 1),
+                            ("--refine", args.refine, 0)):
+        if val < least:
+            raise InputError(f"must be at least {least}", key=key)
     frictions = _floats(args.friction, "--friction")
     rolling = _floats(args.rolling, "--rolling") if args.rolling.strip() else []
     base = _config(args)
     lab = LAB_ANGLE_DEG if args.lab_angle is None else args.lab_angle
-    n_pours = len(frictions) + len(rolling) + (0 if args.no_check else 1)
+    n_pours = len(frictions) + len(rolling) + (0 if args.no_check else args.repeats)
     each = estimate_seconds(base)
     print(f"{n_pours} pours of {base.n_particles} grains ({1e3 * base.d_min_m:g}-"
           f"{1e3 * base.d_max_m:g} mm) onto a {1e3 * base.disc_diameter_m:g} mm disc; "
           f"estimated {each / 60:.1f} min each, {n_pours * each / 60 / min(args.jobs, os.cpu_count() or 1):.0f} min "
           f"in all "
-          f"(fewer pours when friction alone meets the angle)", flush=True)
+          f"(fewer pours when friction alone meets the angle; up to {args.refine} more confirming "
+          f"steps of {args.repeats} when the first misses)", flush=True)
 
     def progress(text):
         print(text, file=sys.stderr, flush=True)
@@ -105,7 +114,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     result = calibrate(base, frictions=frictions, rolling=rolling, lab_angle_deg=lab,
                        check=not args.no_check, progress=None if args.quiet else progress,
-                       jobs=args.jobs)
+                       jobs=args.jobs, repeats=args.repeats, refine=args.refine)
     result["wall_s"] = time.perf_counter() - t0
     result["config"] = {"disc_diameter_m": base.disc_diameter_m, "drop_height_m": base.drop_height_m,
                         "d_min_m": base.d_min_m, "d_max_m": base.d_max_m,

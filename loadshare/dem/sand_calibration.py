@@ -423,9 +423,37 @@ def interpolate_to(xs, ys, target: float) -> float | None:
     return None
 
 
+def bracketed_root(points, target: float, lower: float = 0.0) -> float | None:
+    """``x`` where the straight line through two points of ``points = [(x,
+    y), ...]`` reaches ``target``: the nearest to ``target`` on either side
+    of it (in ``y``) when there are such (regula falsi, robust to a curve
+    that scatter makes locally non-monotone), otherwise the two nearest to
+    it (a secant step, limited to twice the span of the tried ``x`` and to
+    ``x >= lower``).  None with fewer than two distinct points or a flat
+    pair."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
+    if len({x for x, _ in pts}) < 2:
+        return None
+    below = [p for p in pts if p[1] < target]
+    above = [p for p in pts if p[1] >= target]
+    if below and above:
+        (x0, y0), (x1, y1) = max(below, key=lambda p: p[1]), min(above, key=lambda p: p[1])
+    else:
+        near = sorted(pts, key=lambda p: abs(p[1] - target))
+        (x0, y0) = near[0]
+        (x1, y1) = next(p for p in near[1:] if p[0] != x0)
+    if y1 == y0:
+        return None
+    x = x0 + (x1 - x0) * (target - y0) / (y1 - y0)
+    xs = [p[0] for p in pts]
+    span = max(xs) - min(xs)
+    return float(min(max(x, lower, min(xs) - span), max(xs) + span))
+
+
 def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLING,
               lab_angle_deg: float = LAB_ANGLE_DEG, tolerance_deg: float = 0.5, check=True,
-              progress: Callable[[str], None] | None = None, jobs: int = 1) -> dict:
+              progress: Callable[[str], None] | None = None, jobs: int = 1,
+              repeats: int = 1, refine: int = 2) -> dict:
     """The calibration loop of Section 4.2.1, with rolling resistance as the
     added effect.
 
@@ -434,26 +462,41 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
        sweep brackets the laboratory angle, ``mu`` is interpolated to it.
     2. When sliding friction alone misses by more than ``tolerance_deg``,
        sweep ``mu_r`` over ``rolling`` at the best ``mu`` and interpolate
-       ``mu_r`` to the laboratory angle (the nearest tried value when the
-       sweep does not bracket it).
-    3. With ``check``, pour once more at the calibrated values: that run's
-       angle, not the interpolation, is the reported result.
+       ``mu_r`` to the laboratory angle (a secant step from the two nearest
+       pours when the sweep does not bracket it).
+    3. With ``check``, pour at the calibrated values ``repeats`` times (seeds
+       ``base.seed``, ``base.seed + 1``, ...) and take the mean Eq. 4 angle,
+       as Eq. 4 averages the laboratory's five repeats: that angle, not the
+       interpolation, is the reported result.  While it misses by more than
+       ``tolerance_deg``, up to ``refine`` more times, the confirming point
+       joins the curve and the calibrated value is re-interpolated between
+       the two points that bracket the laboratory angle most closely, or
+       extrapolated from the two nearest (:func:`bracketed_root`), then
+       confirmed again.
 
     The pours of one step are independent: ``jobs > 1`` runs them in that
     many processes (each pour on its own thread count, ``base.threads``).
 
     Returns ``lab_angle_deg``, ``sweep`` (one row per pour: ``mu``, ``mu_r``,
-    ``angle_eq4_deg``, ``angle_slope_deg``, ``heap_height_mm``,
-    ``n_on_disc``, ``wall_s``), ``calibrated`` and ``error_deg`` before and
-    after the rolling resistance (Eq. 4 angle minus the laboratory one).
+    ``seed``, ``angle_eq4_deg``, ``angle_slope_deg``, ``heap_height_mm``,
+    ``n_on_disc``, ``wall_s``), ``calibrated`` (with ``checks``, each
+    confirming step's value, mean angles and their scatter) and ``error_deg``
+    before and after the rolling resistance (Eq. 4 angle minus the
+    laboratory one).
     """
+    from loadshare.errors import InputError
+
+    if repeats < 1 or refine < 0:
+        raise InputError("repeats must be >= 1 and refine >= 0", key="repeats")
     rows = []
 
-    def stage_pours(pairs, stage):
-        cfgs = [dataclasses.replace(base, mu=float(mu), mu_r=float(mr)) for mu, mr in pairs]
+    def stage_pours(triples, stage):
+        cfgs = [dataclasses.replace(base, mu=float(mu), mu_r=float(mr), seed=int(seed))
+                for mu, mr, seed in triples]
         if progress:
             for k, c in enumerate(cfgs):
-                progress(f"pour {len(rows) + k + 1}: mu = {c.mu:.3f}, mu_r = {c.mu_r:.3f} ({stage})")
+                progress(f"pour {len(rows) + k + 1}: mu = {c.mu:.3f}, mu_r = {c.mu_r:.3f}, "
+                         f"seed {c.seed} ({stage})")
         if jobs > 1 and len(cfgs) > 1:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
@@ -466,7 +509,7 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
             results = [run_pour(c, progress=progress) for c in cfgs]
         out = []
         for c, res in zip(cfgs, results):
-            row = {"mu": c.mu, "mu_r": c.mu_r, "stage": stage,
+            row = {"mu": c.mu, "mu_r": c.mu_r, "seed": c.seed, "stage": stage,
                    "angle_eq4_deg": res.angle_eq4_deg, "angle_slope_deg": res.angle_slope_deg,
                    "heap_height_mm": 1e3 * res.heap_height_m, "n_on_disc": res.n_on_disc,
                    "reached_outlet": res.reached_outlet, "wall_s": res.wall_s, "steps": res.steps}
@@ -477,31 +520,53 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
                          f"slope {res.angle_slope_deg:.1f} deg, {res.wall_s:.0f} s")
         return out
 
-    def pour(mu, mu_r, stage):
-        return stage_pours([(mu, mu_r)], stage)[0]
-
-    sliding = stage_pours([(mu, 0.0) for mu in frictions], "friction")
+    sliding = stage_pours([(mu, 0.0, base.seed) for mu in frictions], "friction")
     a0 = [r["angle_eq4_deg"] for r in sliding]
     best = min(sliding, key=lambda r: abs(r["angle_eq4_deg"] - lab_angle_deg))
     mu_cal = interpolate_to(frictions, a0, lab_angle_deg)
     before = best["angle_eq4_deg"] - lab_angle_deg
     out = {"lab_angle_deg": lab_angle_deg, "tolerance_deg": tolerance_deg}
     if mu_cal is not None and abs(before) <= tolerance_deg or not rolling:
+        # friction alone is calibrated: the curve to refine is the angle over mu
+        var = "mu"
         cal = {"mu": mu_cal if mu_cal is not None else best["mu"], "mu_r": 0.0}
+        curve = [(r["mu"], r["angle_eq4_deg"]) for r in sliding]
     else:
+        var = "mu_r"
         mu_best = best["mu"]
-        roll = stage_pours([(mu_best, mr) for mr in rolling], "rolling")
-        xs = [0.0] + [r["mu_r"] for r in roll]
-        ys = [best["angle_eq4_deg"]] + [r["angle_eq4_deg"] for r in roll]
-        mr = interpolate_to(xs, ys, lab_angle_deg)
+        roll = stage_pours([(mu_best, mr, base.seed) for mr in rolling], "rolling")
+        curve = [(0.0, best["angle_eq4_deg"])] + [(r["mu_r"], r["angle_eq4_deg"]) for r in roll]
+        mr = interpolate_to([p[0] for p in curve], [p[1] for p in curve], lab_angle_deg)
         if mr is None:
-            nearest = min(roll, key=lambda r: abs(r["angle_eq4_deg"] - lab_angle_deg))
-            mr = nearest["mu_r"]
+            # the sweep does not bracket the angle: a secant step from its two nearest pours
+            mr = bracketed_root(curve, lab_angle_deg)
+        if mr is None:
+            mr = min(roll, key=lambda r: abs(r["angle_eq4_deg"] - lab_angle_deg))["mu_r"]
         cal = {"mu": mu_best, "mu_r": mr}
+    checks = []
     if check:
-        chk = pour(cal["mu"], cal["mu_r"], "check")
-        cal["angle_eq4_deg"] = chk["angle_eq4_deg"]
-        cal["angle_slope_deg"] = chk["angle_slope_deg"]
+        for step in range(1 + refine):
+            got = stage_pours([(cal["mu"], cal["mu_r"], base.seed + k) for k in range(repeats)],
+                              f"check {step + 1}")
+            eq4 = [r["angle_eq4_deg"] for r in got]
+            slope = [r["angle_slope_deg"] for r in got]
+            checks.append({"mu": cal["mu"], "mu_r": cal["mu_r"], "angle_eq4_deg": float(np.mean(eq4)),
+                           "angle_slope_deg": float(np.mean(slope)),
+                           "angle_eq4_std_deg": float(np.std(eq4, ddof=1)) if len(eq4) > 1 else None,
+                           "repeats": len(eq4)})
+            miss = checks[-1]["angle_eq4_deg"] - lab_angle_deg
+            if abs(miss) <= tolerance_deg or step == refine:
+                break
+            curve.append((cal[var], checks[-1]["angle_eq4_deg"]))
+            nxt = bracketed_root(curve, lab_angle_deg)
+            if nxt is None or any(abs(nxt - c[var]) < 1e-4 for c in checks):
+                break
+            cal[var] = nxt
+        # the reported values are the confirmed pour nearest to the laboratory angle
+        best_check = min(checks, key=lambda c: abs(c["angle_eq4_deg"] - lab_angle_deg))
+        cal.update({k: best_check[k] for k in ("mu", "mu_r", "angle_eq4_deg", "angle_slope_deg",
+                                               "angle_eq4_std_deg", "repeats")})
+        cal["checks"] = checks
     after = cal.get("angle_eq4_deg", math.nan) - lab_angle_deg
     cal["within_tolerance"] = bool(abs(after) <= tolerance_deg) if check else None
     out.update({
@@ -522,7 +587,7 @@ def format_table(result: dict) -> str:
     for r in result["sweep"]:
         lines.append(f"{r['mu']:6.3f} {r['mu_r']:6.3f} {r['angle_eq4_deg']:11.1f} "
                      f"{r['angle_slope_deg']:12.1f} {r['heap_height_mm']:7.1f} {r['n_on_disc']:8d} "
-                     f"{r['wall_s']:8.0f}  {r['stage']}"
+                     f"{r['wall_s']:8.0f}  {r['stage']}, seed {r.get('seed', '-')}"
                      + ("  (heap reached the outlet: a lower bound)" if r.get("reached_outlet") else ""))
     cal, err = result["calibrated"], result["error_deg"]
     lines.append(f"laboratory angle {result['lab_angle_deg']:.1f} deg (Table 3, H3 = 35 mm)")
@@ -530,8 +595,11 @@ def format_table(result: dict) -> str:
                  f"error {err['sliding_friction_only']:+.1f} deg")
     text = f"calibrated: mu = {cal['mu']:.3f}, mu_r = {cal['mu_r']:.3f}"
     if "angle_eq4_deg" in cal:
-        text += (f" -> Eq. 4 {cal['angle_eq4_deg']:.1f} deg (slope {cal['angle_slope_deg']:.1f} deg), "
-                 f"error {err['with_rolling_resistance']:+.1f} deg, "
+        spread = (f" +- {cal['angle_eq4_std_deg']:.1f} deg (sd of {cal['repeats']} seeds)"
+                  if cal.get("angle_eq4_std_deg") is not None else "")
+        text += (f" -> Eq. 4 {cal['angle_eq4_deg']:.2f} deg{spread} "
+                 f"(slope {cal['angle_slope_deg']:.1f} deg), "
+                 f"error {err['with_rolling_resistance']:+.2f} deg, "
                  f"{'within' if cal['within_tolerance'] else 'outside'} "
                  f"+-{result['tolerance_deg']:.1f} deg")
     lines.append(text)
