@@ -79,6 +79,20 @@ def test_one_effect_at_a_time(effect, where, key, value, tol, tmp_path):
         where = {"stream": next(c.stream for c in r.data.channels if c.name in mod)}
     assert [(a["effect"], a["where"]) for a in j["accepted"]] == [(effect["effect"], where)]
     assert j["accepted"][0]["params"][key] == pytest.approx(value, abs=tol)
+    clocks = j["clocks"]
+    assert clocks["reference"]["channels"] == ["CPL4", "CPR4"]
+    if effect["effect"] == "time_offset":
+        # referred to the rail-seat load clock (the loads log in modA): modB's files run 4 ms late,
+        # modA's agree with it, within the range the unknown support damping leaves
+        for f in clocks["files"]:
+            expect = 4.0 if "modB" in f["file"] else 0.0
+            lo, hi = f["range_ms"]
+            assert lo <= expect <= hi and hi - lo < 3.0, f
+            assert f["significant"] == (expect != 0.0), f
+        lo, hi = j["accepted"][0]["against_rail_seat_load_clock"]["range_ms"]
+        assert lo <= 4.0 <= hi
+    else:
+        assert not any(f["significant"] for f in clocks["files"])
     # the field path (estimated axle times and loads) leaves about 3 x the noise floor
     assert j["rmse_after_mm"] < 4.0 * j["noise_floor_mm"]
 

@@ -94,6 +94,9 @@ class LoopResult:
     predictions_after: list
     elapsed_s: float
     rejected: list = field(default_factory=list)
+    #: the displacement logs' offsets against the rail-seat load clock
+    #: (:func:`loadshare.loop.clocks.refer_clocks`), None without one
+    clocks: dict | None = None
 
     @property
     def rmse_before_mm(self) -> float:
@@ -118,6 +121,21 @@ class LoopResult:
             head = "Found: " + "; then ".join(parts)
         tail = (f". RMSE {self.rmse_before_mm:.4f} mm before, {self.rmse_after_mm:.4f} mm after; "
                 f"noise floor {self.noise_floor_m * MM:.4f} mm.")
+        referred = [f for f in (self.clocks or {}).get("files", []) if f["significant"]]
+        if referred:
+            ref = self.clocks["reference"]
+            by_stream = {}
+            for f in referred:
+                by_stream.setdefault(f["stream"], []).append(f)
+            parts = []
+            for stream, fs in by_stream.items():
+                name = fs[0]["file"] if len(fs) == 1 else f"the {len(fs)} files of stream {stream}"
+                off = float(np.median([f["offset_ms"] for f in fs]))
+                lo = min(f["range_ms"][0] for f in fs)
+                hi = max(f["range_ms"][1] for f in fs)
+                parts.append(f"{name} {off:+.1f} ms ({lo:+.1f} to {hi:+.1f} ms with the support damping unknown)")
+            tail += (f" Against the rail-seat load clock ({', '.join(ref['channels'])}): "
+                     + "; ".join(parts) + ".")
         if self.unexplained:
             tail += " Unexplained structure remains: " + "; ".join(
                 f"{u['what']}" for u in self.unexplained) + ". No cause is claimed for it."
@@ -125,6 +143,7 @@ class LoopResult:
 
     def to_json(self) -> dict:
         acc = []
+        referred = {f["file"]: f for f in (self.clocks or {}).get("files", [])}
         for s in self.steps:
             acc.append({"effect": s.effect.name, "where": dict(s.effect.where), "params": s.params,
                         "interval_95": s.intervals, "rmse_after_mm": s.rmse_after_mm,
@@ -133,6 +152,13 @@ class LoopResult:
                         "heldout_rmse_after_mm": s.heldout_rmse_after_mm,
                         "per_sleeper_rmse_mm": s.per_sleeper_rmse_mm,
                         "equivalent": s.equivalent, "why": s.why})
+            if s.effect.name == "time_offset":
+                mine = [f for name, f in referred.items()
+                        if name == s.effect.where.get("file") or f["stream"] == s.effect.where.get("stream")]
+                if mine:
+                    acc[-1]["against_rail_seat_load_clock"] = {
+                        "offset_ms": float(np.median([f["offset_ms"] for f in mine])),
+                        "range_ms": [min(f["range_ms"][0] for f in mine), max(f["range_ms"][1] for f in mine)]}
         b = self.baseline.theta
         return {
             "campaign": self.data.source,
@@ -152,6 +178,7 @@ class LoopResult:
             "per_sleeper_rmse_after_mm": self.diagnostics_after["per_sleeper_rmse_mm"],
             "accepted": acc,
             "unexplained": self.unexplained,
+            "clocks": self.clocks,
             "rejected": self.rejected,
             "sharing": self.sharing,
             "verdict": self.verdict(),
@@ -551,8 +578,11 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
 
     unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio)
     sharing = corrected_sharing(model, base, cur, effects)
+    from loadshare.loop.clocks import refer_clocks
+
+    clocks = refer_clocks(model, cur.theta, effects, P)
     return LoopResult(data, model, base, cur, steps, noise, diag0, diag1, unexplained, sharing,
-                      R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected)
+                      R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected, clocks)
 
 
 from loadshare._callable import make_callable  # noqa: E402

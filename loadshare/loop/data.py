@@ -74,6 +74,12 @@ class PassageData:
     #: (:func:`axle_impacts`): ``energy`` (n_axles, n_aux), ``total`` and
     #: ``events`` (n_aux,)
     impact: dict | None = None
+    #: the rail-seat load channels of ``LoopData.clock_channels`` block-averaged
+    #: onto ``t`` (n_samples, n_clock) [N], NaN where missing: the clocks the
+    #: displacement logs' offsets are referred to (:mod:`loadshare.loop.clocks`)
+    clock_y: np.ndarray | None = None
+    #: the log file holding each of those channels' samples of this passage
+    clock_files: list = field(default_factory=list)
 
     @property
     def n_samples(self) -> int:
@@ -106,6 +112,9 @@ class LoopData:
     loads_known: bool = False
     #: the accelerometer and rail-seat load channels behind ``PassageData.impact``
     aux_channels: list = field(default_factory=list)
+    #: rail-seat load channels behind ``PassageData.clock_y``: (name, sleeper
+    #: label, stream) each
+    clock_channels: list = field(default_factory=list)
 
     @property
     def channel_names(self) -> list:
@@ -369,7 +378,12 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
     aux = sensors[sensors["quantity"].isin(["acceleration", "rail_seat_load"])]
     if "status" in aux:
         aux = aux[aux["status"] != "dead"]
+    clock = [(str(name), str(row["sleeper"]), str(row.get("stream", "")))
+             for name, row in aux.iterrows()
+             if row["quantity"] == "rail_seat_load" and str(row["sleeper"]) in labels]
     aux = [(str(name), float(row["x_m"])) for name, row in aux.iterrows() if np.isfinite(float(row["x_m"]))]
+    for _, _, stream in clock:
+        spans.setdefault(stream, _file_spans(tree, stream))
     x_lo, x_hi = sx.min() - margin_m, sx.max() + margin_m
     out = []
     for p in ps:
@@ -382,11 +396,15 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
             tt, vv = window(tree, c.name, t0, t1)
             y[:, ci] = block_average(tt, vv, t0, rate_hz, n)
         impact = None
+        wins = {name: window(tree, name, t0, t1) for name in {a for a, _ in aux} | {c for c, _, _ in clock}}
         if aux:
             loads = np.asarray(p.axle_load_N, float)
-            res = [axle_impacts(*window(tree, name, t0, t1), motion.positions, xa, loads) for name, xa in aux]
+            res = [axle_impacts(*wins[name], motion.positions, xa, loads) for name, xa in aux]
             impact = {"energy": np.stack([r[0] for r in res], axis=1), "total": np.array([r[1] for r in res]),
                       "events": np.array([r[2] for r in res])}
+        clock_y = np.full((n, len(clock)), np.nan)
+        for ci, (name, _, _) in enumerate(clock):
+            clock_y[:, ci] = block_average(*wins[name], t0, rate_hz, n)
         lay = p.layout
         out.append(PassageData(
             name=str(p.passage), t=t, y=y,
@@ -394,9 +412,11 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
             load_N=np.asarray(p.axle_load_N, float), direction=int(p.direction), speed_mps=float(p.speed_mps),
             axle_vehicle=np.asarray(lay.vehicle_index), axle_in_vehicle=_rank_in_group(lay.vehicle_index),
             files=[_file_at(spans[c.stream], 0.5 * (t0 + t1)) for c in channels],
-            vehicle_names=list(lay.vehicle), impact=impact))
+            vehicle_names=list(lay.vehicle), impact=impact, clock_y=clock_y,
+            clock_files=[_file_at(spans[st], 0.5 * (t0 + t1)) for _, _, st in clock]))
     return LoopData(channels, out, labels, sx, spacing, EI, rate_hz, length, gauge + 0.07,
-                    source=str(attrs.get("campaign_id", "")), aux_channels=[a for a, _ in aux])
+                    source=str(attrs.get("campaign_id", "")), aux_channels=[a for a, _ in aux],
+                    clock_channels=clock)
 
 
 def _rank_in_group(group):

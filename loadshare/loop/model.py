@@ -380,16 +380,25 @@ class LoopModel:
         R = [r - offsets[None, :] for r in R]
         if timing:
             for i, (p, m, r) in enumerate(zip(passages, Y, R)):
-                if m.shape[0] < 3:
-                    continue
-                dm = np.gradient(m, p.t, axis=0)
-                ok = np.isfinite(r)
-                a = dm[ok]
-                den = float(np.einsum("i,i->", a, a))
-                if den > 0:
-                    tau = -float(np.einsum("i,i->", r[ok], a)) / den
+                tau, dm = self.timing_shift(p, m, r)
+                if tau:
                     R[i] = r + tau * dm
         return R, offsets
+
+    @staticmethod
+    def timing_shift(passage, m, r):
+        """The passage's nuisance time shift ``tau_p`` [s] (``y(t) ~ m(t -
+        tau_p)``, one linearised step, see :meth:`residuals`) from the model
+        ``m`` and the residual ``r`` before it, and ``m'``."""
+        if m.shape[0] < 3:
+            return 0.0, None
+        dm = np.gradient(m, passage.t, axis=0)
+        ok = np.isfinite(r)
+        a = dm[ok]
+        den = float(np.einsum("i,i->", a, a))
+        if den <= 0:
+            return 0.0, dm
+        return -float(np.einsum("i,i->", r[ok], a)) / den, dm
 
     def _offsets(self, R):
         s = np.zeros(self.n_channels)

@@ -137,7 +137,17 @@ def context(result) -> dict:
     by = sh["by_sleeper"][sleeper]
     share_rows = [[lab, T.num(x), T.num(y), T.num(z)] for lab, x, y, z in
                   zip(by.get("sleepers", sh["labels"]), by["baseline_pct"], by["corrected_pct"], by["displacement_pct"])]
+    clocks = j.get("clocks")
+    clock_rows = []
+    if clocks:
+        for f in clocks["files"]:
+            clock_rows.append([f["file"], T.num(f["fitted_offset_ms"], 2), T.num(f["offset_ms"], 2),
+                               f"{T.num(f['range_ms'][0], 2)} to {T.num(f['range_ms'][1], 2)}",
+                               "yes" if f["significant"] else "no"])
     return {"verdict": result.verdict(), "steps": steps, "noise_floor": T.num(j["noise_floor_mm"], 4),
+            "clock_rows": clock_rows,
+            "clock_reference": ", ".join(clocks["reference"]["channels"]) if clocks else "",
+            "clock_damping": T.num(clocks["damping_delay_ms"], 2) if clocks else "",
             "n_passages": j["n_passages"], "rate": T.num(j["rate_hz"], 0),
             "unexplained": [{"where": T.where_text(u["where"]), "what": u["what"]} for u in j["unexplained"]],
             "diagnostics": diag, "sharing_sleeper": sleeper, "sharing_rows": share_rows}

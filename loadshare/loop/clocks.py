@@ -1,0 +1,165 @@
+"""The displacement logs' clocks referred to the rail-seat load clock.
+
+The loop fits each passage's axle times from the displacement logs and
+carries a nuisance time shift per passage, so a clock offset between
+displacement logs is seen only relative to the others (:class:`effects.
+TimeOffset`).  A campaign that also logs rail-seat loads has a clock of
+another kind: the pad force at a rail seat is the support reaction,
+``R_k(t) = k w_k(t)`` for the linear support, so the load channel at
+Sleeper k has the time history of that sleeper's modelled deflection.
+Its delay ``s`` against the model is fitted per passage and channel by
+Gauss-Newton on
+
+    q(t) = a + b m_k(t - s)                                      [N]
+
+with ``m_k`` the fitted model's displacement of Sleeper k on the passage's
+time base [m] without its support damping (``a`` the channel's zero,
+``b`` > 0 the reaction per metre [N/m]).  Without damping because the
+load cell weighs the force, and the force leads the displacement: a
+sleeper on a spring ``k_b`` and dashpot ``c_b`` moves as ``k_b w + c_b w' =
+R``, so ``w(t) ~ R(t - c_b / k_b) / k_b`` at the few hertz of a passage.
+The displacement channels follow the damped model.  The displacement channels that carry no fitted offset follow
+``m(t - tau_p)`` (the passage's timing shift), so the load clock runs
+``r = median_p (s_p - tau_p)`` [s] behind them, and a displacement file
+whose channels the loop shifted by ``delta_f`` is
+
+    offset_f = delta_f - r                                          [s]
+
+behind the rail-seat load clock (``logged = reference + offset_f``, the
+truth's convention).  The uncertainty is the spread of the per-passage
+``s_p - tau_p`` over the square root of their count (a median's standard
+error taken as a mean's, 1.25x too small for normal scatter: stated, not
+hidden).  The damping time ``c_b / k_b`` and a clock offset are the same
+delay at these frequencies, and the loop's damping comes from the
+displacements alone, where a delay is absorbed by the timing shifts: the
+reference is only as good as that damping.  A true damping time ``D``
+against the modelled ``D_m`` (the damped model's delay against the
+undamped one) shifts every ``offset_f`` by ``D - D_m``; with ``0 <= D <=
+DAMPING_TIME_BOUND_S`` the true offset lies in
+
+    [offset_f - (D_max - D_m) - 3 se, offset_f + D_m + 3 se]         [s]
+
+which the result gives as ``range_ms``; a file is ``significant`` when the
+range excludes zero.
+Accelerometers are not used as a clock: their high-pass filter
+and the impacts shift the phase of what the quasi-static model predicts.
+
+Units: seconds inside, milliseconds in the returned dict (``_ms``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: the largest delay of a load channel searched for [s]
+MAX_DELAY_S = 0.1
+#: the largest support damping time c_b / k_b assumed for a ballasted track [s]:
+#: ~80 kN s/m per sleeper half on 40 MN/m, a soft bed with high damping
+DAMPING_TIME_BOUND_S = 2.0e-3
+
+
+def load_delay(t, q, m, s0=0.0, iterations=8):
+    """Delay ``s`` [s] of ``q(t) ~ a + b m(t - s)`` by Gauss-Newton from
+    ``s0``; returns ``(s, b, sigma_s)`` or None when the fit has no support
+    (too few samples, ``b <= 0``, a delay beyond :data:`MAX_DELAY_S`)."""
+    ok0 = np.isfinite(q) & np.isfinite(m)
+    if ok0.sum() < 20 or np.ptp(m[ok0]) <= 0:
+        return None
+    s = float(s0)
+    for _ in range(iterations):
+        ms = np.interp(t - s, t, m)
+        dms = np.gradient(ms, t)
+        ok = ok0 & (t - s >= t[0]) & (t - s <= t[-1])
+        X = np.column_stack([np.ones(ok.sum()), ms[ok]])
+        coef, *_ = np.linalg.lstsq(X, q[ok], rcond=None)
+        a, b = coef
+        if not b > 0:
+            return None
+        r = q[ok] - a - b * ms[ok]
+        # q(t) ~ a + b m(t - s0) - b (s - s0) m'(t - s0)
+        g = -b * dms[ok]
+        den = float(g @ g)
+        if den <= 0:
+            return None
+        ds = float(r @ g) / den
+        s += ds
+        if abs(s) > MAX_DELAY_S:
+            return None
+        if abs(ds) < 1e-7:
+            break
+    sigma = float(np.std(r) / np.sqrt(den)) if den > 0 else np.inf
+    return s, float(b), sigma
+
+
+def refer_clocks(model, theta, effects, passages) -> dict | None:
+    """The displacement log files' offsets against the rail-seat load clock
+    (see the module docstring), or None when the campaign logs no rail-seat
+    load at an instrumented sleeper."""
+    data = model.data
+    chans = data.clock_channels
+    if not chans or not passages or passages[0].clock_y is None:
+        return None
+    Wd, _ = model.sleeper_response(theta, effects, passages)
+    undamped = np.array(theta, float)
+    undamped[2] = 0.0
+    for e, sl in zip(effects, model.layout(effects)):
+        if e.stage == "damping":
+            undamped[sl] = 0.0
+    Ws, _ = model.sleeper_response(undamped, effects, passages)
+    Y = model.predict(theta, effects, passages)
+    R = [p.y - m for p, m in zip(passages, Y)]
+    zero = model._offsets(R)
+    streams = {}
+    for _, _, st in chans:
+        streams[st] = streams.get(st, 0) + 1
+    ref_stream = max(streams, key=lambda st: (streams[st], st))
+    lags, damp, per_passage = [], [], []
+    for p, W, Wdp, m, r in zip(passages, Ws, Wd, Y, R):
+        tau, _ = model.timing_shift(p, m, r - zero[None, :])
+        row = {"passage": p.name, "timing_shift_ms": 1e3 * tau, "channels": {}}
+        for ci, (name, label, st) in enumerate(chans):
+            if st != ref_stream:
+                continue
+            k = model.sleeper_index(label)
+            fit = load_delay(p.t, p.clock_y[:, ci], W[:, k])
+            if fit is None:
+                continue
+            lag_damping = load_delay(p.t, Wdp[:, k], W[:, k])
+            damp.append(abs(lag_damping[0]) if lag_damping else 0.0)
+            s, _, sigma = fit
+            row["channels"][name] = {"delay_ms": 1e3 * s, "sigma_ms": 1e3 * sigma}
+            lags.append(s - tau)
+        per_passage.append(row)
+    if not lags:
+        return None
+    lags = np.asarray(lags)
+    r = float(np.median(lags))
+    se = float(np.std(lags, ddof=1) / np.sqrt(lags.size)) if lags.size > 1 else float("nan")
+    d_m = float(np.median(damp))
+    lo_pad = max(DAMPING_TIME_BOUND_S - d_m, 0.0) + 3 * (se if np.isfinite(se) else np.inf)
+    hi_pad = d_m + 3 * (se if np.isfinite(se) else np.inf)
+    shifts, stream_of = {}, {}
+    for p in passages:
+        total = np.zeros(model.n_channels)
+        sl = model.layout(effects)
+        for e, s in zip(effects, sl):
+            if hasattr(e, "shift"):
+                total = total + e.shift(theta[s], model, p)
+        for c, f in enumerate(p.files):
+            shifts.setdefault(f, []).append(float(total[c]))
+            stream_of[f] = data.channels[c].stream
+    files = []
+    for f, vals in sorted(shifts.items()):
+        delta = float(np.median(vals))
+        off = delta - r
+        files.append({"file": f, "stream": stream_of[f], "fitted_offset_ms": 1e3 * delta, "offset_ms": 1e3 * off,
+                      "range_ms": [1e3 * (off - lo_pad), 1e3 * (off + hi_pad)],
+                      "significant": bool(off - lo_pad > 0 or off + hi_pad < 0)})
+    ref_names = [n for n, _, st in chans if st == ref_stream]
+    ref_files = sorted({f for p in passages for f, (_, _, st) in zip(p.clock_files, chans) if st == ref_stream})
+    return {"reference": {"quantity": "rail_seat_load", "stream": ref_stream, "channels": ref_names,
+                          "files": ref_files},
+            "reference_delay_ms": 1e3 * r, "reference_delay_sigma_ms": 1e3 * se,
+            "damping_delay_ms": 1e3 * d_m, "damping_bound_ms": 1e3 * DAMPING_TIME_BOUND_S,
+            "n_delays": int(lags.size),
+            "files": files, "per_passage": per_passage,
+            "convention": "logged time of the displacement file = rail-seat load clock + offset_ms"}
