@@ -450,8 +450,13 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     base = fit_baseline(model)
     if not data.loads_known:
         # axle loads from the logs are estimates: refine them with the model
-        refine_loads(model, base.theta, [])
-        base = fit_theta(model, [], base.theta, [0, 1, 2], P, max_nfev=40, want_cov=True)
+        # loads, wheel splits and the track's stiffness share the residual, so
+        # they are alternated until the loads settle
+        for _ in range(4):
+            change = refine_loads(model, base.theta, [])
+            base = fit_theta(model, [], base.theta, [0, 1, 2], P, max_nfev=40, want_cov=True)
+            if change < 2e-3:
+                break
     # reference compression of the stiffening law: the baseline's ballast
     # compression under a nominal axle above the middle of the instrumented zone
     s_stat, _ = model.reactions(base.theta, [], [model.x_model[model.inst_model_idx[len(data.sleeper_labels) // 2]]],

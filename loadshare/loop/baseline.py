@@ -182,8 +182,9 @@ def fit_baseline(model: LoopModel, passages=None, record=True) -> Fit:
     return fit
 
 
-def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2) -> float:
-    """Re-estimate every axle load of every passage with the current model.
+def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2, wheels=True) -> float:
+    """Re-estimate every axle load of every passage with the current model,
+    and with ``wheels`` how each axle shares it between its two wheels.
 
     Axle loads from the logs (:mod:`loadshare.passages.finder`) are amplitudes scaled
     to the locomotive's nominal load, uncertain by a few per cent per axle,
@@ -194,9 +195,22 @@ def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2) 
     solution of ``r = sum_j b_j Y_j``, ``Q_j <- Q_j (1 + b_j)``; the
     non-linear support laws and channel effects enter through the residual
     only (one step is first order; it is iterated).  Load and support
-    stiffness share one scale, so the leading vehicle's mean load is kept as
-    it was (the locomotive's nominal load).  Updates the passages in place;
-    returns the largest relative change.
+    stiffness share one scale, so the leading vehicles' mean load over the
+    campaign is kept as it was (the locomotives' nominal load).
+
+    The two wheels of an axle do not carry the same load: the vehicle's
+    payload sits off its centre line, it rolls on its springs, and each
+    wheel has its own out-of-roundness (the wheel-borne part of the dynamic
+    load).  So a wheel pair carries ``Q_L,R = Q_j (1 +- e_j) / 2``.  The
+    antisymmetric part ``e_j Q_j`` rolls the sleepers under the axle (the rail
+    pair of :class:`~loadshare.loop.effects.LateralImbalance`): left and right
+    transducers see it with opposite signs, the centre ones not at all.
+    ``e_j`` is solved in the same least squares from the roll contribution
+    ``U_j`` of axle ``j`` (``r = sum_j b_j Y_j + e_j U_j``).  What all axles of
+    the campaign share, the load-weighted mean of ``e``, is left out: it is
+    the track-wide ``lateral_imbalance`` that the loop tests as an effect.
+    Updates the passages in place; returns the largest relative change of a
+    load.
     """
     passages = model.data.passages if passages is None else passages
     worst = 0.0
@@ -205,28 +219,61 @@ def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2) 
         F = model.flexibility(theta, k)
         G = model.beam.T_grid @ F[:, model.inst_model_idx]
         pad = 1.0 - k[model.inst_model_idx] / model.k_pad(theta)
+        if wheels:
+            kp = model.k_pad(theta)
+            kb = 1.0 / np.maximum(1.0 / k - 1.0 / kp, 1e-15)
+            k_roll = 2.0 * kb * (model.data.sleeper_length_m / 4.0) ** 2 / model.data.rail_centres_m**2
+            k_anti = 1.0 / (1.0 / kp + 1.0 / (2.0 * k_roll))
+            Ga = (model.beam.T_grid @ model.flexibility(theta, k_anti)[:, model.inst_model_idx]
+                  * (k_anti / (2.0 * k_roll))[model.inst_model_idx][None, :])
         R, _ = model.residuals(theta, effects, passages)
+        lead_before = float(np.mean(np.concatenate([p.load_N[p.axle_vehicle == p.axle_vehicle[0]]
+                                                    for p in passages])))
         for p, r in zip(passages, R):
-            cols = []
+            cols, roll = [], []
             for j in range(p.load_N.size):
                 A = model.beam.load_matrix(p.x_axle[:, [j]], p.load_N[[j]])
                 if A.nnz == 0:
                     cols.append(None)
+                    roll.append(None)
                     continue
                 cols.append((np.asarray(A @ G) * pad[None, :])[:, model.chan_sleeper])
+                if wheels:
+                    roll.append(np.asarray(A @ Ga)[:, model.chan_sleeper] * model.roll_coefficient[None, :])
             use = [j for j, c in enumerate(cols) if c is not None]
             if not use:
                 continue
             ok = np.isfinite(r)
-            X = np.stack([cols[j][ok] for j in use], axis=1)
-            b, *_ = np.linalg.lstsq(X, r[ok], rcond=None)
-            b = np.clip(b, -0.5, 0.5)
-            lead = p.axle_vehicle == p.axle_vehicle[0]
-            before = float(np.mean(p.load_N[lead]))
+            X = np.stack([cols[j][ok] for j in use] + ([roll[j][ok] for j in use] if wheels else []), axis=1)
+            sol, *_ = np.linalg.lstsq(X, r[ok], rcond=None)
+            b = np.clip(sol[:len(use)], -0.5, 0.5)
+            if wheels:
+                if p.wheel_split is None:
+                    p.wheel_split = np.zeros(p.load_N.size)
+                p.wheel_split[use] = np.clip(p.wheel_split[use] + sol[len(use):], -0.5, 0.5)
             p.load_N[use] = p.load_N[use] * (1.0 + b)
-            # the overall scale belongs to the stiffness: keep the leading
-            # vehicle's mean load (the nominal anchor of the load estimates)
-            p.load_N *= before / float(np.mean(p.load_N[lead]))
             worst = max(worst, float(np.max(np.abs(b))))
             model.forget(p)
+        # the overall scale belongs to the stiffness: keep the leading
+        # vehicles' mean load over the campaign (the nominal anchor of the
+        # load estimates).  Over the campaign, not per passage: a train's
+        # locomotive does not weigh its nominal load to the per cent on
+        # every passage, and holding each one there left the passages'
+        # own scale in the residual
+        lead_after = np.concatenate([p.load_N[p.axle_vehicle == p.axle_vehicle[0]] for p in passages])
+        if lead_after.size and np.mean(lead_after) > 0:
+            scale = lead_before / float(np.mean(lead_after))
+            for p in passages:
+                p.load_N *= scale
+                model.forget(p)
+        if wheels:
+            # the campaign's common split belongs to the lateral_imbalance effect
+            q = np.concatenate([p.load_N for p in passages if p.wheel_split is not None] or [np.zeros(0)])
+            e = np.concatenate([p.wheel_split for p in passages if p.wheel_split is not None] or [np.zeros(0)])
+            if q.size and np.sum(q) > 0:
+                mean = float(np.sum(q * e) / np.sum(q))
+                for p in passages:
+                    if p.wheel_split is not None:
+                        p.wheel_split = p.wheel_split - mean
+                        model.forget(p)
     return worst

@@ -95,6 +95,32 @@ class LoopModel:
     def roll_response(self, theta, effects, passages):
         """Roll displacement of the left rail seat [m] per unit imbalance ``e``
         (n_t, n_inst) per passage (see :class:`effects.LateralImbalance`)."""
+        return self._roll_of(theta, effects, passages, self.load_matrix)
+
+    def wheel_roll(self, theta, effects, passages):
+        """Roll displacement of the left rail seat [m] (n_t, n_inst) from every
+        axle's own wheel split ``e_j`` (``PassageData.wheel_split``): the
+        antisymmetric loads ``e_j Q_j`` on the rail pair of
+        :class:`effects.LateralImbalance`; ``None`` for a passage without one."""
+        out = [None] * len(passages)
+        idx = [i for i, p in enumerate(passages) if p.wheel_split is not None]
+        if idx:
+            U = self._roll_of(theta, effects, [passages[i] for i in idx], self.split_load_matrix)
+            for i, u in zip(idx, U):
+                out[i] = u
+        return out
+
+    def split_load_matrix(self, passage):
+        """Load matrix of the antisymmetric wheel loads ``e_j Q_j`` of ``passage``."""
+        key = ("split", id(passage))
+        hit = self._A.get(key)
+        if hit is not None and hit[0] is passage:
+            return hit[1]
+        A = self.beam.load_matrix(passage.x_axle, passage.load_N * passage.wheel_split)
+        self._A[key] = (passage, A)
+        return A
+
+    def _roll_of(self, theta, effects, passages, load_matrix):
         k = self.stiffness(theta, effects)
         kp = self.k_pad(theta)
         kb = 1.0 / np.maximum(1.0 / k - 1.0 / kp, 1e-15)
@@ -104,7 +130,7 @@ class LoopModel:
         F = self.flexibility(theta, k_anti)
         G = self.beam.T_grid @ F[:, self.inst_model_idx]
         fac = (k_anti / (2.0 * k_roll))[self.inst_model_idx]
-        return [np.asarray(self.load_matrix(p) @ G) * fac[None, :] for p in passages]
+        return [np.asarray(load_matrix(p) @ G) * fac[None, :] for p in passages]
 
     @property
     def n_model_sleepers(self) -> int:
@@ -129,6 +155,7 @@ class LoopModel:
     def forget(self, passage):
         """Drop the cached load matrix of ``passage`` (its loads changed)."""
         self._A.pop(id(passage), None)
+        self._A.pop(("split", id(passage)), None)
 
     def load_matrix(self, passage):
         # keyed by identity; the passage is kept with its matrix so that a
@@ -331,6 +358,8 @@ class LoopModel:
             Ws, Rho = sleeper_cache[key]
         else:
             Ws, _, Rho = self.sleeper_response(theta, effects, passages, with_roll=True)
+            split = self.wheel_roll(theta, effects, passages)
+            Rho = [s if r is None else (r if s is None else r + s) for r, s in zip(Rho, split)]
             if sleeper_cache is not None:
                 sleeper_cache.clear()
                 sleeper_cache[key] = (Ws, Rho)
