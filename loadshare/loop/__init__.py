@@ -72,6 +72,17 @@ class Step:
     equivalent: list = field(default_factory=list)
     #: why the candidate was tried: the residual's signature where it acts
     why: str = ""
+    #: a time offset restated on the rail-seat load clock (``where``,
+    #: ``offset_ms``; :func:`loadshare.loop.clocks.referred_time_offset`)
+    referred: dict | None = None
+
+    @property
+    def where(self) -> dict:
+        return dict(self.referred["where"]) if self.referred else dict(self.effect.where)
+
+    @property
+    def shown_params(self) -> dict:
+        return {"offset_ms": self.referred["offset_ms"]} if self.referred else self.params
 
 
 @dataclass
@@ -115,8 +126,8 @@ class LoopResult:
         else:
             parts = []
             for s in self.steps:
-                where = ", ".join(f"{k} {v}" for k, v in s.effect.where.items()) or "the whole track"
-                pv = ", ".join(f"{k} = {v:.4g}" for k, v in s.params.items())
+                where = ", ".join(f"{k} {v}" for k, v in s.where.items()) or "the whole track"
+                pv = ", ".join(f"{k} = {v:.4g}" for k, v in s.shown_params.items())
                 parts.append(f"{s.effect.name} at {where} ({pv})")
             head = "Found: " + "; then ".join(parts)
         tail = (f". RMSE {self.rmse_before_mm:.4f} mm before, {self.rmse_after_mm:.4f} mm after; "
@@ -145,14 +156,21 @@ class LoopResult:
         acc = []
         referred = {f["file"]: f for f in (self.clocks or {}).get("files", [])}
         for s in self.steps:
-            acc.append({"effect": s.effect.name, "where": dict(s.effect.where), "params": s.params,
+            acc.append({"effect": s.effect.name, "where": s.where, "params": s.shown_params,
                         "interval_95": s.intervals, "rmse_after_mm": s.rmse_after_mm,
                         "delta_bic": s.delta_bic, "cv_gain": s.cv_gain,
                         "heldout_rmse_before_mm": s.heldout_rmse_before_mm,
                         "heldout_rmse_after_mm": s.heldout_rmse_after_mm,
                         "per_sleeper_rmse_mm": s.per_sleeper_rmse_mm,
                         "equivalent": s.equivalent, "why": s.why})
-            if s.effect.name == "time_offset":
+            if s.referred:
+                acc[-1]["as_fitted"] = {"where": dict(s.effect.where), "params": s.params,
+                                        "interval_95": s.intervals,
+                                        "note": "restated on the rail-seat load clock"}
+                acc[-1]["interval_95"] = {k: [-v[1], -v[0]] for k, v in s.intervals.items()}
+                acc[-1]["against_rail_seat_load_clock"] = {"offset_ms": s.referred["against_ms"],
+                                                           "range_ms": list(s.referred["range_ms"])}
+            elif s.effect.name == "time_offset":
                 mine = [f for name, f in referred.items()
                         if name == s.effect.where.get("file") or f["stream"] == s.effect.where.get("stream")]
                 if mine:
@@ -583,9 +601,12 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
 
     unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio)
     sharing = corrected_sharing(model, base, cur, effects)
-    from loadshare.loop.clocks import refer_clocks
+    from loadshare.loop.clocks import refer_clocks, referred_time_offset
 
     clocks = refer_clocks(model, cur.theta, effects, P)
+    offsets = [s for s in steps if s.effect.name == "time_offset"]
+    if len(offsets) == 1:
+        offsets[0].referred = referred_time_offset(offsets[0].effect.where, offsets[0].params["offset_ms"], clocks)
     return LoopResult(data, model, base, cur, steps, noise, diag0, diag1, unexplained, sharing,
                       R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected, clocks)
 

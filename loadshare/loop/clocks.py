@@ -163,3 +163,42 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
             "n_delays": int(lags.size),
             "files": files, "per_passage": per_passage,
             "convention": "logged time of the displacement file = rail-seat load clock + offset_ms"}
+
+
+def referred_time_offset(where: dict, offset_ms: float, clocks: dict | None) -> dict | None:
+    """An accepted ``time_offset`` re-expressed on the rail-seat load clock.
+
+    With two displacement clocks, shifting one by ``+delta`` and the other
+    by ``-delta`` are the same fit (the passages' timing shifts take the
+    common part), so the loop's choice between them is arbitrary.  The load
+    clock decides it: when every file the accepted offset shifts agrees
+    with the load clock (its range holds zero) and every other displacement
+    file is off it, the offset belongs to those others, and they make one
+    stream or one file.  Returns ``{"where", "offset_ms", "against_ms",
+    "range_ms"}`` of that statement: the same fit's offset with its sign
+    turned (exact for two clocks, and sharper than the load clock, which
+    carries the damping's uncertainty), their median offset against the
+    load clock and the union of their ranges; None when the clocks do not
+    decide it."""
+    if not clocks or not clocks.get("files"):
+        return None
+    files = clocks["files"]
+    shifted = [f for f in files if f["file"] == where.get("file") or
+               ("stream" in where and f["stream"] == where["stream"])]
+    others = [f for f in files if f not in shifted]
+    if not shifted or not others:
+        return None
+    if any(f["significant"] for f in shifted) or not all(f["significant"] for f in others):
+        return None
+    if any(np.sign(f["offset_ms"]) != -np.sign(offset_ms) for f in others):
+        return None
+    streams = {f["stream"] for f in others}
+    if len(others) == 1:
+        new = {"file": others[0]["file"]}
+    elif len(streams) == 1:
+        new = {"stream": streams.pop()}
+    else:
+        return None
+    return {"where": new, "offset_ms": -float(offset_ms),
+            "against_ms": float(np.median([f["offset_ms"] for f in others])),
+            "range_ms": [min(f["range_ms"][0] for f in others), max(f["range_ms"][1] for f in others)]}
