@@ -220,12 +220,7 @@ def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2, 
         G = model.beam.T_grid @ F[:, model.inst_model_idx]
         pad = 1.0 - k[model.inst_model_idx] / model.k_pad(theta)
         if wheels:
-            kp = model.k_pad(theta)
-            kb = 1.0 / np.maximum(1.0 / k - 1.0 / kp, 1e-15)
-            k_roll = 2.0 * kb * (model.data.sleeper_length_m / 4.0) ** 2 / model.data.rail_centres_m**2
-            k_anti = 1.0 / (1.0 / kp + 1.0 / (2.0 * k_roll))
-            Ga = (model.beam.T_grid @ model.flexibility(theta, k_anti)[:, model.inst_model_idx]
-                  * (k_anti / (2.0 * k_roll))[model.inst_model_idx][None, :])
+            Ga = model.roll_influence(theta, effects)
         R, _ = model.residuals(theta, effects, passages)
         lead_before = float(np.mean(np.concatenate([p.load_N[p.axle_vehicle == p.axle_vehicle[0]]
                                                     for p in passages])))

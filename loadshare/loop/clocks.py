@@ -18,8 +18,8 @@ time base [m] without its support damping (``a`` the channel's zero,
 load cell weighs the force, and the force leads the displacement: a
 sleeper on a spring ``k_b`` and dashpot ``c_b`` moves as ``k_b w + c_b w' =
 R``, so ``w(t) ~ R(t - c_b / k_b) / k_b`` at the few hertz of a passage.
-The displacement channels follow the damped model.  The displacement channels that carry no fitted offset follow
-``m(t - tau_p)`` (the passage's timing shift), so the load clock runs
+The displacement channels that carry no fitted offset follow the damped
+model as ``m(t - tau_p)`` (the passage's timing shift), so the load clock runs
 ``r = median_p (s_p - tau_p)`` [s] behind them, and a displacement file
 whose channels the loop shifted by ``delta_f`` is
 
@@ -40,9 +40,9 @@ DAMPING_TIME_BOUND_S`` the true offset lies in
     [offset_f - (D_max - D_m) - 3 se, offset_f + D_m + 3 se]         [s]
 
 which the result gives as ``range_ms``; a file is ``significant`` when the
-range excludes zero.
-Accelerometers are not used as a clock: their high-pass filter
-and the impacts shift the phase of what the quasi-static model predicts.
+range excludes zero.  Accelerometers are not used as a clock: their
+high-pass filter and the impacts shift the phase of what the quasi-static
+model predicts.
 
 Units: seconds inside, milliseconds in the returned dict (``_ms``).
 """
@@ -138,9 +138,9 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
     lo_pad = max(DAMPING_TIME_BOUND_S - d_m, 0.0) + 3 * (se if np.isfinite(se) else np.inf)
     hi_pad = d_m + 3 * (se if np.isfinite(se) else np.inf)
     shifts, stream_of = {}, {}
+    sl = model.layout(effects)
     for p in passages:
         total = np.zeros(model.n_channels)
-        sl = model.layout(effects)
         for e, s in zip(effects, sl):
             if hasattr(e, "shift"):
                 total = total + e.shift(theta[s], model, p)

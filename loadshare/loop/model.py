@@ -120,7 +120,12 @@ class LoopModel:
         self._A[key] = (passage, A)
         return A
 
-    def _roll_of(self, theta, effects, passages, load_matrix):
+    def roll_influence(self, theta, effects):
+        """``G_a`` (n_grid, n_inst): the roll displacement of the left rail
+        seat [m] of each instrumented sleeper per unit antisymmetric load on
+        the condensed rail grid (see :class:`effects.LateralImbalance`): the
+        rail pair on supports ``(1/k_pad + 1/(2 k_roll))^-1``, ``k_roll = 2
+        k_b (L/4)^2 / b^2``, of which the roll takes ``k_anti / (2 k_roll)``."""
         k = self.stiffness(theta, effects)
         kp = self.k_pad(theta)
         kb = 1.0 / np.maximum(1.0 / k - 1.0 / kp, 1e-15)
@@ -128,9 +133,12 @@ class LoopModel:
         k_roll = 2.0 * kb * (L / 4.0) ** 2 / b**2
         k_anti = 1.0 / (1.0 / kp + 1.0 / (2.0 * k_roll))
         F = self.flexibility(theta, k_anti)
-        G = self.beam.T_grid @ F[:, self.inst_model_idx]
         fac = (k_anti / (2.0 * k_roll))[self.inst_model_idx]
-        return [np.asarray(load_matrix(p) @ G) * fac[None, :] for p in passages]
+        return (self.beam.T_grid @ F[:, self.inst_model_idx]) * fac[None, :]
+
+    def _roll_of(self, theta, effects, passages, load_matrix):
+        Ga = self.roll_influence(theta, effects)
+        return [np.asarray(load_matrix(p) @ Ga) for p in passages]
 
     @property
     def n_model_sleepers(self) -> int:
