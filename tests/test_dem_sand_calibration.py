@@ -158,5 +158,27 @@ def test_bracketed_root_interpolates_extrapolates_and_limits():
     assert bracketed_root([(0.1, 20.0), (0.15, 20.5)], 33.0) == pytest.approx(0.2)
     assert bracketed_root([(0.1, 40.0), (0.15, 45.0)], 0.0) == pytest.approx(0.05)
     assert bracketed_root([(0.3, 40.0), (0.35, 45.0)], 0.0, lower=0.28) == 0.28
+    # two seeds at one value are one point: the run that poured 31.3 and 42.6 deg at 0.15
+    assert bracketed_root([(0.0, 7.5), (0.1, 27.8), (0.15, 31.3), (0.15, 42.6)], 33.0) == pytest.approx(
+        0.1 + 0.05 * (33.0 - 27.8) / (36.95 - 27.8))
     assert bracketed_root([(0.1, 20.0)], 33.0) is None
     assert bracketed_root([(0.1, 20.0), (0.2, 20.0)], 33.0) is None
+
+
+def test_calibrate_steps_beyond_a_sweep_that_does_not_bracket_the_angle(monkeypatch):
+    # rolling 0.1 and 0.15 give 16 and 21 deg: the secant goes on from them (held within twice
+    # the tried span), and the confirmations walk in until one is inside 0.5 deg
+    import loadshare.dem.sand_calibration as sc
+
+    def fake(cfg, progress=None):
+        a = 9.0 + 10.0 * (cfg.mu - 0.4) + 400.0 * cfg.mu_r ** 2
+        return sc.PourResult(cfg, np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), 0.01, a, a, 100, False,
+                             0.1, 10, 1.0, 0.0)
+
+    monkeypatch.setattr(sc, "run_pour", fake)
+    res = calibrate(PourConfig(), frictions=[0.4, 0.55, 0.7], rolling=[0.1, 0.15], refine=2)
+    checks = res["calibrated"]["checks"]
+    assert checks[0]["mu_r"] == pytest.approx(0.27)  # secant through 0.1 and 0.15, inside 0 + 2 x 0.15
+    assert [abs(c["angle_eq4_deg"] - 33.0) <= 0.5 for c in checks] == [False] * (len(checks) - 1) + [True]
+    assert res["calibrated"]["within_tolerance"]
+    assert res["calibrated"]["angle_eq4_deg"] == pytest.approx(33.0, abs=0.5)

@@ -429,10 +429,14 @@ def bracketed_root(points, target: float, lower: float = 0.0) -> float | None:
     of it (in ``y``) when there are such (regula falsi, robust to a curve
     that scatter makes locally non-monotone), otherwise the two nearest to
     it (a secant step, limited to twice the span of the tried ``x`` and to
-    ``x >= lower``).  None with fewer than two distinct points or a flat
-    pair."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
-    if len({x for x, _ in pts}) < 2:
+    ``x >= lower``); points at one ``x`` count as their mean.  None with
+    fewer than two distinct ``x`` or a flat pair."""
+    by_x = {}
+    for x, y in points:
+        by_x.setdefault(float(x), []).append(float(y))
+    # pours at one value (seeds) are one point, their mean
+    pts = sorted((x, float(np.mean(ys))) for x, ys in by_x.items())
+    if len(pts) < 2:
         return None
     below = [p for p in pts if p[1] < target]
     above = [p for p in pts if p[1] >= target]
@@ -557,6 +561,8 @@ def calibrate(base: PourConfig, frictions=PAPER_FRICTIONS, rolling=DEFAULT_ROLLI
             miss = checks[-1]["angle_eq4_deg"] - lab_angle_deg
             if abs(miss) <= tolerance_deg or step == refine:
                 break
+            # the confirming mean replaces a single sweep pour at the same value
+            curve = [pt for pt in curve if abs(pt[0] - cal[var]) > 1e-12]
             curve.append((cal[var], checks[-1]["angle_eq4_deg"]))
             nxt = bracketed_root(curve, lab_angle_deg)
             if nxt is None or any(abs(nxt - c[var]) < 1e-4 for c in checks):
