@@ -24,6 +24,7 @@ from loadshare.errors import InputError
 
 from loadshare.loop.baseline import _dot, fit_baseline, fit_theta, refine_loads, screen_fit, stack
 from loadshare.loop.data import LoopData, from_tree
+from loadshare.loop.clocks import combined_offset
 from loadshare.loop.diagnostics import MM, diagnose, noise_floor
 from loadshare.loop.effects import SleeperStiffness, candidate_library
 from loadshare.loop.model import Fit, LoopModel
@@ -141,9 +142,7 @@ class LoopResult:
             parts = []
             for stream, fs in by_stream.items():
                 name = fs[0]["file"] if len(fs) == 1 else f"the {len(fs)} files of stream {stream}"
-                off = float(np.median([f["offset_ms"] for f in fs]))
-                lo = min(f["range_ms"][0] for f in fs)
-                hi = max(f["range_ms"][1] for f in fs)
+                off, (lo, hi) = combined_offset(fs)
                 parts.append(f"{name} {off:+.1f} ms ({lo:+.1f} to {hi:+.1f} ms with the support damping unknown)")
             tail += (f" Against the rail-seat load clock ({', '.join(ref['channels'])}): "
                      + "; ".join(parts) + ".")
@@ -174,9 +173,8 @@ class LoopResult:
                 mine = [f for name, f in referred.items()
                         if name == s.effect.where.get("file") or f["stream"] == s.effect.where.get("stream")]
                 if mine:
-                    acc[-1]["against_rail_seat_load_clock"] = {
-                        "offset_ms": float(np.median([f["offset_ms"] for f in mine])),
-                        "range_ms": [min(f["range_ms"][0] for f in mine), max(f["range_ms"][1] for f in mine)]}
+                    off, span = combined_offset(mine)
+                    acc[-1]["against_rail_seat_load_clock"] = {"offset_ms": off, "range_ms": span}
         b = self.baseline.theta
         return {
             "campaign": self.data.source,

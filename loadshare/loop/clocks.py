@@ -165,6 +165,13 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
             "convention": "logged time of the displacement file = rail-seat load clock + offset_ms"}
 
 
+def combined_offset(files) -> tuple[float, list]:
+    """One statement for files that share a clock: their median
+    ``offset_ms`` and the union of their ``range_ms``."""
+    return (float(np.median([f["offset_ms"] for f in files])),
+            [min(f["range_ms"][0] for f in files), max(f["range_ms"][1] for f in files)])
+
+
 def referred_time_offset(where: dict, offset_ms: float, clocks: dict | None) -> dict | None:
     """An accepted ``time_offset`` re-expressed on the rail-seat load clock.
 
@@ -199,6 +206,5 @@ def referred_time_offset(where: dict, offset_ms: float, clocks: dict | None) -> 
         new = {"stream": streams.pop()}
     else:
         return None
-    return {"where": new, "offset_ms": -float(offset_ms),
-            "against_ms": float(np.median([f["offset_ms"] for f in others])),
-            "range_ms": [min(f["range_ms"][0] for f in others), max(f["range_ms"][1] for f in others)]}
+    against, span = combined_offset(others)
+    return {"where": new, "offset_ms": -float(offset_ms), "against_ms": against, "range_ms": span}

@@ -78,11 +78,11 @@ class PassageData:
     #: onto ``t`` (n_samples, n_clock) [N], NaN where missing: the clocks the
     #: displacement logs' offsets are referred to (:mod:`loadshare.loop.clocks`)
     clock_y: np.ndarray | None = None
+    #: the log file holding each of those channels' samples of this passage
+    clock_files: list = field(default_factory=list)
     #: each axle's split of its load between the wheels, ``Q_L,R = Q_j (1 +- e_j) / 2``
     #: (estimated with the loads, :func:`loadshare.loop.baseline.refine_loads`); ``None``: even
     wheel_split: np.ndarray | None = None
-    #: the log file holding each of those channels' samples of this passage
-    clock_files: list = field(default_factory=list)
 
     @property
     def n_samples(self) -> int:
