@@ -98,8 +98,9 @@ Every accepted effect that finds no true effect is *spurious*.  A control
 (no effect in the truth) is right when nothing is accepted.  Parameters are
 listed beside the truth's in the JSON, not scored.
 
-RMSE: ``rmse_before_mm``, ``rmse_after_mm`` and both divided by
-``noise_floor_mm`` (all from ``loop.json``).  Times are the wall-clock
+RMSE: ``rmse_before_mm``, ``rmse_after_mm``, ``rmse_after_dynamic_load_mm``
+(a transducer predicted with the dynamic wheel load estimated from the
+others) and each divided by ``noise_floor_mm`` (all from ``loop.json``).  Times are the wall-clock
 seconds of each command (ingest includes finding the passages).
 """
 from __future__ import annotations
@@ -484,11 +485,13 @@ def score_loop(loop_json: dict, truth: dict, layout: dict | None = None) -> dict
 
 
 def score_rmse(loop_json: dict) -> dict:
-    b, a, n = (loop_json.get(k) for k in ("rmse_before_mm", "rmse_after_mm", "noise_floor_mm"))
+    b, a, d, n = (loop_json.get(k) for k in ("rmse_before_mm", "rmse_after_mm", "rmse_after_dynamic_load_mm",
+                                              "noise_floor_mm"))
     ok = _finite(n) and n > 0
-    return {"rmse_before_mm": b, "rmse_after_mm": a, "noise_floor_mm": n,
+    return {"rmse_before_mm": b, "rmse_after_mm": a, "rmse_after_dynamic_load_mm": d, "noise_floor_mm": n,
             "before_x_floor": b / n if ok and _finite(b) else float("nan"),
-            "after_x_floor": a / n if ok and _finite(a) else float("nan")}
+            "after_x_floor": a / n if ok and _finite(a) else float("nan"),
+            "dynamic_x_floor": d / n if ok and _finite(d) else float("nan")}
 
 
 # --------------------------------------------------------------------------- reading results
@@ -666,9 +669,11 @@ def _row(r) -> list[str]:
         cells += [f"{lp['n_right']}/{lp['n_effects']} right", str(lp["n_spurious"])]
     if rm:
         cells += [f"{_f(rm['rmse_before_mm'], '{:.3f}')} ({_f(rm['before_x_floor'], '{:.1f}')}x)",
-                  f"{_f(rm['rmse_after_mm'], '{:.3f}')} ({_f(rm['after_x_floor'], '{:.1f}')}x)"]
+                  f"{_f(rm['rmse_after_mm'], '{:.3f}')} ({_f(rm['after_x_floor'], '{:.1f}')}x)",
+                  f"{_f(rm.get('rmse_after_dynamic_load_mm'), '{:.4f}')} "
+                  f"({_f(rm.get('dynamic_x_floor'), '{:.2f}')}x)"]
     else:
-        cells += ["-", "-"]
+        cells += ["-", "-", "-"]
     cells += [_f(t.get(k), "{:.0f}") if k in t else "-" for k in ("ingest", "share", "loop")]
     return [r["campaign"], eff] + cells
 
@@ -696,12 +701,12 @@ def _summary(results) -> list[str]:
                   f"{sum(c['nothing_accepted'] for c in ctl)}/{len(ctl)} controls clean",
                   str(sum(r["loop"]["n_spurious"] for r in loops))]
         med = []
-        for key in ("before_x_floor", "after_x_floor"):
-            v = sorted(r["rmse"][key] for r in loops if _finite(r["rmse"][key]))
+        for key in ("before_x_floor", "after_x_floor", "dynamic_x_floor"):
+            v = sorted(r["rmse"].get(key) for r in loops if _finite(r["rmse"].get(key)))
             med.append(f"median {v[len(v) // 2]:.1f}x" if v else "n/a")
         cells += med
     else:
-        cells += ["-"] * 6
+        cells += ["-"] * 7
     for k in ("ingest", "share", "loop"):
         v = [r["times_s"][k] for r in results if k in r["times_s"]]
         cells.append(f"{sum(v):.0f}" if v else "-")
@@ -710,7 +715,8 @@ def _summary(results) -> list[str]:
 
 HEADER = ["campaign", "undeclared effects (truth)", "passages right", "missed", "extra", "worst axle [ms]",
           "single [pp]", "dual [pp]", "loop single [pp]", "loop k=1..7 [pp]", "loop verdict", "spurious",
-          "RMSE before [mm]", "RMSE after [mm]", "ingest [s]", "share [s]", "loop [s]"]
+          "RMSE before [mm]", "RMSE after [mm]",
+          "with dynamic load, held out [mm]", "ingest [s]", "share [s]", "loop [s]"]
 
 
 def table(results) -> str:

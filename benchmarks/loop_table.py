@@ -97,6 +97,7 @@ def run(n_passages=6, n_wagons=2, only=None):
                      "found": _fmt_found(j), "n_accepted": len(j["accepted"]),
                      "rmse_before_mm": j["rmse_before_mm"],
                      "rmse_after_mm": j["rmse_after_mm"], "noise_floor_mm": j["noise_floor_mm"],
+                     "rmse_dynamic_mm": j.get("rmse_after_dynamic_load_mm") or float("nan"),
                      "loop_s": dt})
         print(f"{len(rows):2d}. {name}: {rows[-1]['found']}", file=sys.stderr, flush=True)
     return rows
@@ -104,13 +105,14 @@ def run(n_passages=6, n_wagons=2, only=None):
 
 def table(rows) -> str:
     head = ("| # | campaign | truth | found by the loop | RMSE before [mm] | RMSE after [mm] | noise floor [mm] | "
-            "after / floor | ingest + loop [s] |")
-    sep = "|---|---|---|---|---|---|---|---|---|"
+            "after / floor | with dynamic load, held out / floor | ingest + loop [s] |")
+    sep = "|---|---|---|---|---|---|---|---|---|---|"
     lines = [head, sep]
     for i, r in enumerate(rows, 1):
         lines.append(f"| {i} | {r['campaign']} ({r['section']}) | {r['truth']} | {r['found']} | "
                      f"{r['rmse_before_mm']:.4f} | {r['rmse_after_mm']:.4f} | {r['noise_floor_mm']:.4f} | "
-                     f"{r['rmse_after_mm'] / r['noise_floor_mm']:.2f} | {r['loop_s']:.1f} |")
+                     f"{r['rmse_after_mm'] / r['noise_floor_mm']:.2f} | "
+                     f"{r['rmse_dynamic_mm'] / r['noise_floor_mm']:.2f} | {r['loop_s']:.1f} |")
     return "\n".join(lines)
 
 

@@ -57,6 +57,9 @@ class LoopSettings:
     #: support laws at single sleepers are screened at this many sleepers,
     #: those with the largest residual
     hot_sleepers: int = 3
+    #: estimate the dynamic wheel load left in the final residual
+    #: (:mod:`loadshare.loop.dynamic_load`)
+    dynamic_load: bool = True
 
 
 @dataclass
@@ -109,6 +112,9 @@ class LoopResult:
     #: the displacement logs' offsets against the rail-seat load clock
     #: (:func:`loadshare.loop.clocks.refer_clocks`), None without one
     clocks: dict | None = None
+    #: the dynamic wheel load in the final residual
+    #: (:meth:`loadshare.loop.dynamic_load.DynamicLoad.to_dict` with ``rail_seat_check``)
+    dynamic_load: dict | None = None
 
     @property
     def rmse_before_mm(self) -> float:
@@ -123,7 +129,8 @@ class LoopResult:
         if not self.steps and self.unexplained:
             head = "No effect of the library is justified"
         elif not self.steps:
-            head = "No effect is justified: the baseline track explains the data"
+            head = ("No effect is justified: the baseline track" +
+                    (" and a dynamic wheel load explain the data" if self.dynamic_load else " explains the data"))
         else:
             parts = []
             for s in self.steps:
@@ -146,6 +153,19 @@ class LoopResult:
                 parts.append(f"{name} {off:+.1f} ms ({lo:+.1f} to {hi:+.1f} ms with the support damping unknown)")
             tail += (f" Against the rail-seat load clock ({', '.join(ref['channels'])}): "
                      + "; ".join(parts) + ".")
+        dl = self.dynamic_load
+        if dl:
+            tail += (f" A dynamic wheel load (per wheel and sample, RMS {100 * dl['rms_b']:.2f} % of the static "
+                     f"load in the axle and {100 * dl['rms_e']:.2f} % between its wheels, "
+                     f"{100 * dl['fixed_in_space_share']:.0f} % of it repeated by every axle at the same place) predicts a transducer "
+                     f"left out of its estimate to {dl['rmse_heldout_channel_mm']:.4f} mm "
+                     f"({dl['heldout_over_floor']:.2f} x the noise floor)")
+            seats = dl.get("rail_seat_check") or []
+            if seats:
+                tail += (" and " + ", ".join(f"{100 * c['explained_share']:.0f} %" for c in seats)
+                         + " of the departure of the rail-seat load" + ("s" if len(seats) > 1 else "")
+                         + f" ({', '.join(c['channel'] for c in seats)}) from the static model")
+            tail += "."
         if self.unexplained:
             tail += " Unexplained structure remains: " + "; ".join(
                 f"{u['what']}" for u in self.unexplained) + ". No cause is claimed for it."
@@ -195,6 +215,8 @@ class LoopResult:
             "accepted": acc,
             "unexplained": self.unexplained,
             "clocks": self.clocks,
+            "dynamic_wheel_load": self.dynamic_load,
+            "rmse_after_dynamic_load_mm": (self.dynamic_load or {}).get("rmse_heldout_channel_mm"),
             "rejected": self.rejected,
             "sharing": self.sharing,
             "verdict": self.verdict(),
@@ -597,7 +619,22 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     diag1 = diagnose(data, Y1, R1, tau1)
     from loadshare.loop.report import unexplained_structure, corrected_sharing
 
-    unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio)
+    dyn, axle_diag = None, None
+    if st.dynamic_load and np.isfinite(noise) and noise > 0:
+        from loadshare.loop.dynamic_load import estimate, rail_seat_check
+
+        est = estimate(model, cur.theta, effects, P, R1, noise)
+        dyn = est.to_dict()
+        dyn["rail_seat_check"] = rail_seat_check(model, Y1, R1, est)
+        if est.rmse_heldout_m <= st.structure_ratio * noise:
+            # an axle whose residual the dynamic wheel load carries (a heavy
+            # locomotive's larger dynamic force) is explained; one it does not
+            # carry, or that the impacts point to, still stands out
+            axle_diag = diagnose(data, Y1, [pl.heldout for pl in est.passages], tau1)
+    unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio, axle_diag=axle_diag)
+    if axle_diag is not None:
+        # what was left over the whole record is the dynamic wheel load
+        unexplained = [u for u in unexplained if u["where"]]
     sharing = corrected_sharing(model, base, cur, effects)
     from loadshare.loop.clocks import refer_clocks, referred_time_offset
 
@@ -606,7 +643,7 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     if len(offsets) == 1:
         offsets[0].referred = referred_time_offset(offsets[0].effect.where, offsets[0].params["offset_ms"], clocks)
     return LoopResult(data, model, base, cur, steps, noise, diag0, diag1, unexplained, sharing,
-                      R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected, clocks)
+                      R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected, clocks, dyn)
 
 
 from loadshare._callable import make_callable  # noqa: E402

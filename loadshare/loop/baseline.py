@@ -215,26 +215,12 @@ def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2, 
     passages = model.data.passages if passages is None else passages
     worst = 0.0
     for _ in range(iterations):
-        k = model.stiffness(theta, effects)
-        F = model.flexibility(theta, k)
-        G = model.beam.T_grid @ F[:, model.inst_model_idx]
-        pad = 1.0 - k[model.inst_model_idx] / model.k_pad(theta)
-        if wheels:
-            Ga = model.roll_influence(theta, effects)
+        influence = model.axle_influence(theta, effects, wheels)
         R, _ = model.residuals(theta, effects, passages)
         lead_before = float(np.mean(np.concatenate([p.load_N[p.axle_vehicle == p.axle_vehicle[0]]
                                                     for p in passages])))
         for p, r in zip(passages, R):
-            cols, roll = [], []
-            for j in range(p.load_N.size):
-                A = model.beam.load_matrix(p.x_axle[:, [j]], p.load_N[[j]])
-                if A.nnz == 0:
-                    cols.append(None)
-                    roll.append(None)
-                    continue
-                cols.append((np.asarray(A @ G) * pad[None, :])[:, model.chan_sleeper])
-                if wheels:
-                    roll.append(np.asarray(A @ Ga)[:, model.chan_sleeper] * model.roll_coefficient[None, :])
+            cols, roll = model.axle_columns(influence, p)
             use = [j for j, c in enumerate(cols) if c is not None]
             if not use:
                 continue

@@ -118,6 +118,8 @@ class LoopData:
     #: rail-seat load channels behind ``PassageData.clock_y``: (name, sleeper
     #: label, stream) each
     clock_channels: list = field(default_factory=list)
+    #: the rail seat (``L``/``R``, or ``C`` where not given) of each of them
+    clock_sides: list = field(default_factory=list)
 
     @property
     def channel_names(self) -> list:
@@ -381,9 +383,10 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
     aux = sensors[sensors["quantity"].isin(["acceleration", "rail_seat_load"])]
     if "status" in aux:
         aux = aux[aux["status"] != "dead"]
-    clock = [(str(name), str(row["sleeper"]), str(row.get("stream", "")))
-             for name, row in aux.iterrows()
-             if row["quantity"] == "rail_seat_load" and str(row["sleeper"]) in labels]
+    is_clock = [(name, row) for name, row in aux.iterrows()
+                if row["quantity"] == "rail_seat_load" and str(row["sleeper"]) in labels]
+    clock = [(str(name), str(row["sleeper"]), str(row.get("stream", ""))) for name, row in is_clock]
+    clock_sides = [str(row.get("side", "C")) for _, row in is_clock]
     aux = [(str(name), float(row["x_m"])) for name, row in aux.iterrows() if np.isfinite(float(row["x_m"]))]
     for _, _, stream in clock:
         spans.setdefault(stream, _file_spans(tree, stream))
@@ -419,7 +422,7 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
             clock_files=[_file_at(spans[st], 0.5 * (t0 + t1)) for _, _, st in clock]))
     return LoopData(channels, out, labels, sx, spacing, EI, rate_hz, length, gauge + 0.07,
                     source=str(attrs.get("campaign_id", "")), aux_channels=[a for a, _ in aux],
-                    clock_channels=clock)
+                    clock_channels=clock, clock_sides=clock_sides)
 
 
 def _rank_in_group(group):

@@ -136,6 +136,35 @@ class LoopModel:
         fac = (k_anti / (2.0 * k_roll))[self.inst_model_idx]
         return (self.beam.T_grid @ F[:, self.inst_model_idx]) * fac[None, :]
 
+    def axle_influence(self, theta, effects, wheels=True):
+        """What :meth:`axle_columns` needs of a fit, once per fit: the sleeper
+        influence through the pad (``G`` times ``1 - k / k_pad``) and, with
+        ``wheels``, :meth:`roll_influence`."""
+        k = self.stiffness(theta, effects)
+        F = self.flexibility(theta, k)
+        G = self.beam.T_grid @ F[:, self.inst_model_idx]
+        pad = 1.0 - k[self.inst_model_idx] / self.k_pad(theta)
+        return G * pad[None, :], (self.roll_influence(theta, effects) if wheels else None)
+
+    def axle_columns(self, influence, passage):
+        """Per axle ``j`` of ``passage``: ``Y_j`` (n_t, n_channels) [m], the
+        transducers' linear response to its load ``Q_j``, and ``U_j``, their
+        roll response to an antisymmetric load ``Q_j`` (left minus right;
+        ``None`` without the roll influence); ``None`` for an axle that never
+        reaches the modelled beam.  ``influence`` is :meth:`axle_influence`."""
+        Gp, Ga = influence
+        Y, U = [], []
+        for j in range(passage.load_N.size):
+            A = self.beam.load_matrix(passage.x_axle[:, [j]], passage.load_N[[j]])
+            if A.nnz == 0:
+                Y.append(None)
+                U.append(None)
+                continue
+            Y.append(np.asarray(A @ Gp)[:, self.chan_sleeper])
+            U.append(np.asarray(A @ Ga)[:, self.chan_sleeper] * self.roll_coefficient[None, :]
+                     if Ga is not None else None)
+        return Y, U
+
     def _roll_of(self, theta, effects, passages, load_matrix):
         Ga = self.roll_influence(theta, effects)
         return [np.asarray(load_matrix(p) @ Ga) for p in passages]
@@ -371,11 +400,8 @@ class LoopModel:
             if sleeper_cache is not None:
                 sleeper_cache.clear()
                 sleeper_cache[key] = (Ws, Rho)
-        gain = np.ones(self.n_channels)
         chan = [(e, theta[s]) for e, s in zip(effects, sl) if e.stage == "channel"]
-        for e, q in chan:
-            if hasattr(e, "factor"):
-                gain = gain * e.factor(q, self)
+        gain = self.channel_gain(theta, effects)
         rolls = [(e, q) for e, q in chan if getattr(e, "roll", False)]
         U = self.roll_response(theta, effects, passages) if rolls else None
         out = []
@@ -386,10 +412,7 @@ class LoopModel:
             for e, q in rolls:
                 Y = Y + q[0] * U[ip][:, self.chan_sleeper] * self.roll_coefficient[None, :]
             Y = Y * gain[None, :]
-            shift = np.zeros(self.n_channels)
-            for e, q in chan:
-                if hasattr(e, "shift"):
-                    shift = shift + e.shift(q, self, p)
+            shift = self.channel_shift(theta, effects, p)
             for c in np.nonzero(shift)[0]:
                 Y[:, c] = np.interp(p.t - shift[c], p.t, Y[:, c])
             for e, q in chan:
@@ -397,6 +420,23 @@ class LoopModel:
                     Y = Y + e.add(q, self, p)
             out.append(Y)
         return out
+
+    def channel_gain(self, theta, effects):
+        """``g_c`` (n_channels,): the product of the channel effects' gains."""
+        gain = np.ones(self.n_channels)
+        for e, s in zip(effects, self.layout(effects)):
+            if e.stage == "channel" and hasattr(e, "factor"):
+                gain = gain * e.factor(theta[s], self)
+        return gain
+
+    def channel_shift(self, theta, effects, passage):
+        """``delta_c`` (n_channels,) [s]: the channel effects' clock offsets on
+        ``passage`` (``y_c(t) = g_c w(t - delta_c)``)."""
+        shift = np.zeros(self.n_channels)
+        for e, s in zip(effects, self.layout(effects)):
+            if e.stage == "channel" and hasattr(e, "shift"):
+                shift = shift + e.shift(theta[s], self, passage)
+        return shift
 
     def residuals(self, theta, effects, passages, offsets=None, sleeper_cache=None, timing=True):
         """Measured minus modelled per passage, with the per-channel zero levels

@@ -25,20 +25,23 @@ MM = 1e3
 C70E_WHEELBASE_M = 1.83
 
 
-def unexplained_structure(data, diag, noise_m, ratio=2.0, peer_ratio=2.0) -> list:
+def unexplained_structure(data, diag, noise_m, ratio=2.0, peer_ratio=2.0, axle_diag=None) -> list:
     """Located residual structure that no accepted effect explains.
 
     A place is reported when its residual RMSE exceeds ``1.5`` times the
     noise floor and ``peer_ratio`` times the median of its peers (the other
     channels, axles or passages); the record as a whole when its RMSE exceeds
-    ``ratio`` times the noise floor."""
+    ``ratio`` times the noise floor.  ``axle_diag``, where given, is the
+    diagnosis of what the dynamic wheel load leaves (:mod:`.dynamic_load`),
+    which the axles are judged on: a wheel-borne force it carries is no
+    longer unexplained (impacts are judged on the accelerometers)."""
     nf = noise_m * MM
     if not np.isfinite(nf) or nf <= 0:
         return []
     lim = 1.5 * nf
     out = []
     per_ch = diag["per_channel_rmse_mm"]
-    per_ax = diag["per_axle_rmse_mm"]
+    per_ax = (axle_diag or diag)["per_axle_rmse_mm"]
     vals = np.array([v for v in per_ax.values() if np.isfinite(v)])
     if vals.size >= 4:
         med = float(np.median(vals))

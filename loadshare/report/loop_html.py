@@ -144,7 +144,23 @@ def context(result) -> dict:
             clock_rows.append([f["file"], T.num(f["fitted_offset_ms"], 2), T.num(f["offset_ms"], 2),
                                f"{T.num(f['range_ms'][0], 2)} to {T.num(f['range_ms'][1], 2)}",
                                "yes" if f["significant"] else "no"])
-    return {"verdict": result.verdict(), "steps": steps, "noise_floor": T.num(j["noise_floor_mm"], 4),
+    dl = j.get("dynamic_wheel_load")
+    dyn_rows = []
+    if dl:
+        dyn_rows = [["prior SD of the fluctuation (cross-validated)", f"{T.num(100 * dl['sigma_relative'], 2)} %"],
+                    ["RMS in the axle / between its wheels", f"{T.num(100 * dl['rms_b'], 2)} % / "
+                                                             f"{T.num(100 * dl['rms_e'], 2)} %"],
+                    ["share repeated by every axle at the same place", f"{T.num(100 * dl['fixed_in_space_share'], 0)} %"],
+                    ["RMSE before [mm]", T.num(dl["rmse_before_mm"], 4)],
+                    ["RMSE fitted [mm] (pure noise would leave)", f"{T.num(dl['rmse_fitted_mm'], 4)} "
+                                                                   f"({T.num(dl['rmse_noise_only_mm'], 4)})"],
+                    ["RMSE of a transducer left out [mm]", f"{T.num(dl['rmse_heldout_channel_mm'], 4)} "
+                                                           f"({T.num(dl['heldout_over_floor'], 2)} x the floor)"]]
+        for c in dl.get("rail_seat_check") or []:
+            dyn_rows.append([f"rail-seat load {c['channel']}: departure from the static model [kN]",
+                             f"{T.num(c['rms_static_residual_kN'], 3)} → {T.num(c['rms_with_dynamic_load_kN'], 3)} "
+                             f"({T.num(100 * c['explained_share'], 0)} % explained)"])
+    return {"verdict": result.verdict(), "steps": steps, "dyn_rows": dyn_rows, "noise_floor": T.num(j["noise_floor_mm"], 4),
             "clock_rows": clock_rows,
             "clock_reference": ", ".join(clocks["reference"]["channels"]) if clocks else "",
             "clock_damping": T.num(clocks["damping_delay_ms"], 2) if clocks else "",
