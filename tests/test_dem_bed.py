@@ -11,7 +11,7 @@ import xarray as xr
 from loadshare.dem.bed import BedConfig, bed_state, check_bed, settled_bed
 from loadshare.dem.dem_loop import errors, fit_subgrade_stiffness, run_dem_loop
 from loadshare.dem.grading import grading_curve, mass_passing, sample_sizes
-from loadshare.dem.loading import run_load, with_subgrade
+from loadshare.dem.loading import run_load, traffic_preload, with_subgrade
 from loadshare.errors import InputError
 
 TINY = BedConfig(part_width_m=0.10, depth_m=0.08, spacing_m=0.20, sleeper_width_m=0.10, balls=1,
@@ -98,13 +98,14 @@ def test_tiny_bed_state_and_cache(tiny):
 
 def test_tiny_validation_agrees(tiny):
     """Simulation against a 'measurement' made by the same bed on a known
-    subgrade: the loop must find the subgrade and then agree within 10 %."""
+    subgrade (spring and dashpot, the bed's mass riding on it): the loop must
+    find the subgrade and then agree within 10 %."""
     cache, _, _, _ = tiny
     t = np.linspace(0.0, 0.06, 121)
     load = 20e3 * np.exp(-((t - 0.03) / 0.01) ** 2)
     sim, sl, st = settled_bed(TINY, cache)
     run = run_load(sim, sl, st, TINY, t, load, depth_m=0.03)
-    truth = with_subgrade(run, 3e8)
+    truth = with_subgrade(run, 3e8, 1e5)
     meas = truth[["sleeper_displacement_m", "ballast_acceleration_m_s2"]]
     res = run_dem_loop(run, meas, [0.03], candidates=("subgrade_compliance",))
     before, after = res["before"], res["final"]
@@ -113,6 +114,28 @@ def test_tiny_validation_agrees(tiny):
     assert abs(after["displacement_peak_error_pct"]) < 10
     assert after["acceleration_peak_error_pct"]["mean"] < 10
     assert res["k_s"] == pytest.approx(3e8, rel=0.05)
+    assert 3e4 <= res["c_s"] <= 3e5
+
+
+def test_traffic_preload_shakes_the_bed_down(tiny):
+    """A deposited bed settles for good under its first loads; after some
+    passes of the same load the next one leaves less lasting settlement
+    (shakedown), and the preloaded bed rests at the stated state again."""
+    cache, _, _, _ = tiny
+    t = np.linspace(0.0, 0.06, 121)
+    load = 20e3 * np.exp(-((t - 0.03) / 0.01) ** 2)
+
+    def lasting(run):
+        return float(run["sleeper_displacement_dem_m"].values[-1])
+
+    sim, sl, st = settled_bed(TINY, cache)
+    first = lasting(run_load(sim, sl, st, TINY, t, load, depth_m=0.03))
+    sim, sl, st = settled_bed(TINY, cache)
+    pre = traffic_preload(sim, sl, st, TINY, t, load, 3)
+    assert pre["preload_cycles"] == 3 and pre["unbalanced_ratio"] <= TINY.settle_ratio
+    assert pre["preload_settlement_m"] > 0
+    after = lasting(run_load(sim, sl, pre, TINY, t, load, depth_m=0.03))
+    assert after < 0.5 * first
 
 
 def test_validate_command_bad_input(tmp_path, capsys):

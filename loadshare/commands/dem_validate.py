@@ -24,8 +24,11 @@ import numpy as np
 from loadshare.dem.dem_loop import CANDIDATES
 from loadshare.errors import InputError
 
-#: sphere-steps per second of dem_core on two busy cores, for the time estimate
-RATE_SPHERE_STEPS_S = 5e5
+#: sphere-steps per second of dem_core on two cores for a clump bed, for the time
+#: estimate: 2074 spheres of 34-ball stones settled 8.0e5 steps in 194 s
+#: (8.5e6/s) beside another job, 4148 spheres 5.7e5 steps in 693 s (3.4e6/s)
+#: beside two others; the estimate takes the busier figure
+RATE_SPHERE_STEPS_S = 3.4e6
 
 
 def add_arguments(p) -> None:
@@ -52,11 +55,16 @@ def add_arguments(p) -> None:
     p.add_argument("--sand-content", type=float, default=0.6, help="void fraction filled by sand "
                                                                   "in a sandy bed (default 0.6)")
     p.add_argument("--sand-cg", type=float, default=10.0, help="sand coarse-graining factor")
-    p.add_argument("--settle-max", type=float, default=1.5, help="simulated settling seconds at most")
+    p.add_argument("--settle-max", type=float, default=8.0,
+                   help="simulated settling seconds at most (default 8: half deposition, a quarter each "
+                        "for the compaction and under the sleeper)")
     p.add_argument("--seed", type=int, default=1, help="seed of the deposit (default 1)")
     p.add_argument("--cache", default=None, help="settled-bed cache folder (default: next to "
                                                  "the campaign, dem-cache/)")
     p.add_argument("--no-loop", action="store_true", help="compare only, no loop on the DEM")
+    p.add_argument("--preload", type=int, default=5,
+                   help="passes of the measured load the traffic_compaction candidate puts on the bed first "
+                        "(default 5)")
     p.add_argument("--candidates", default=",".join(CANDIDATES),
                    help="loop candidates in order (default: all; bed_compaction and sand_content "
                         "rebuild the bed)")
@@ -137,7 +145,7 @@ def run(args) -> int:
     from loadshare.dem import bed as bedmod
     from loadshare.dem.dem_loop import run_dem_loop
     from loadshare.dem.load_history import passage_histories
-    from loadshare.dem.loading import run_load
+    from loadshare.dem.loading import run_load, traffic_preload
     from loadshare.dem.validation import overlay_figure
 
     path = Path(args.campaign)
@@ -179,21 +187,30 @@ def run(args) -> int:
         if len(wheels) == 0:
             raise InputError(f"passage {pid}: no wheel within {args.duration} s", key="--duration")
 
-        def load_on(c):
+        def load_on(c, preload=0):
             sim, sl, st = bedmod.settled_bed(c, cache, progress=not args.quiet)
+            if preload:
+                st = traffic_preload(sim, sl, st, c, t[m], p[m], preload, progress=not args.quiet)
             return run_load(sim, sl, st, c, t[m], p[m], depth_m=depth, progress=not args.quiet), st
 
         run0, state = load_on(cfg)
 
-        def rerun(effect):
+        def rerun(effect, accepted):
+            # a rebuilt bed carries the traffic too once that was accepted
+            preload = args.preload if effect == "traffic_compaction" or "traffic_compaction" in accepted else 0
+            if effect == "traffic_compaction":
+                _say(args, f"  {effect}: {preload} passes of the measured load before the passage")
+                new, st = load_on(cfg, preload)
+                return new, {"cycles": preload, "settlement_mm": 1e3 * st["preload_settlement_m"]}
+            c = dataclasses.replace(cfg, deposit_mu=0.0) if "bed_compaction" in accepted else cfg
             if effect == "bed_compaction":
                 c = dataclasses.replace(cfg, deposit_mu=0.0)
                 params = {"deposit_mu": 0.0}
             else:
-                c = dataclasses.replace(cfg, sand_content=0.0 if cfg.sand_content > 0 else args.sand_content)
+                c = dataclasses.replace(c, sand_content=0.0 if cfg.sand_content > 0 else args.sand_content)
                 params = {"sand_content": c.sand_content, "sand_cg": c.sand_cg}
             _say(args, f"  {effect}: rebuilding the bed ({params})")
-            return load_on(c)[0], params
+            return load_on(c, preload)[0], params
 
         loop = run_dem_loop(run0, meas, wheels, rerun=rerun,
                             candidates=cands,

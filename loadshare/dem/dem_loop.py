@@ -11,11 +11,21 @@ difference; both targets are 10 %).  A candidate is accepted when it
 lowers ``E`` by more than ``min_gain`` points.  Candidates, in the order
 they are tried:
 
+``traffic_compaction``
+    The bed has carried traffic before the campaign: the measured load
+    history is passed ``cycles`` times (:func:`loading.traffic_preload`,
+    each pass followed by a rest that settles the bed), then the measured
+    passage is run on that bed.  A deposited bed's first loads rearrange
+    stones for good; a track bed that has carried years of traffic answers
+    the passage nearly elastically.
 ``subgrade_compliance``
     The measured displacement includes the subgrade's.  From the first
     wheel only (the calibration window; the others validate):
     ``k_s = dR_b / (A_b (u_test - u_DEM))`` at the peak, with ``dR_b`` the
-    DEM's base force change there (N/m^3).
+    DEM's base force change there (N/m^3), and with it the ground's
+    damping ``c_s`` from the grid of ``subgrade_damping`` (0 included): a
+    ground that yields also radiates and damps, and the bed riding on an
+    undamped spring would ring at its own frequency.
 ``subgrade_damping``
     A dashpot ``c_s`` beside the subgrade spring, the value of a log grid
     over 1e3-1e6 N s/m^3 with the lowest first-wheel error.
@@ -37,7 +47,7 @@ import numpy as np
 from loadshare.dem.loading import with_subgrade
 from loadshare.dem.validation import compare
 
-CANDIDATES = ("subgrade_compliance", "subgrade_damping", "bed_compaction", "sand_content")
+CANDIDATES = ("traffic_compaction", "subgrade_compliance", "subgrade_damping", "bed_compaction", "sand_content")
 
 
 def errors(c: dict) -> dict:
@@ -80,13 +90,24 @@ def fit_subgrade_stiffness(run, measured, wheel_times) -> float:
     return rb / (float(run.attrs["base_area_m2"]) * gap)
 
 
+def _first_wheel_damping(run, measured, wheel_times, k_s, zero=False) -> float:
+    """The subgrade dashpot ``c_s`` (N s/m^3) of a log grid over 1e3-1e6 (and
+    0 with ``zero``) with the lowest first-wheel error."""
+    m1, w1 = _first_wheel(measured, wheel_times)
+    grid = np.concatenate([[0.0] if zero else [], np.geomspace(1e3, 1e6, 13)])
+    e1 = [score(errors(_evaluate(run, m1, w1, k_s, g)[1])) for g in grid]
+    return float(grid[int(np.nanargmin(e1))])
+
+
 def run_dem_loop(run, measured, wheel_times, *, rerun=None, candidates=CANDIDATES,
                  min_gain: float = 1.0, say=None) -> dict:
     """The loop over ``candidates`` on one load run (see the module doc).
 
     ``run``: :func:`loading.run_load` output; ``measured``: the field
-    histories on the same clock; ``rerun(effect) -> run`` builds the changed
-    bed and reruns the load (``None``: the bed candidates are skipped).
+    histories on the same clock; ``rerun(effect, accepted) -> (run, params)``
+    builds the changed bed (keeping the bed changes among the ``accepted``
+    effects' names) and reruns the load (``None``: the bed candidates are
+    skipped).
     Returns ``{"before": errors, "steps": [...], "tried": [...], "final":
     errors, "k_s", "c_s", "run", "simulated", "comparison"}``.
     """
@@ -100,14 +121,11 @@ def run_dem_loop(run, measured, wheel_times, *, rerun=None, candidates=CANDIDATE
         if name == "subgrade_compliance":
             k = fit_subgrade_stiffness(run, measured, wheel_times)
             if math.isfinite(k):
-                params = {"k_s_N_m3": k}
+                params = {"k_s_N_m3": k, "c_s_Ns_m3": _first_wheel_damping(run, measured, wheel_times, k, zero=True)}
         elif name == "subgrade_damping" and math.isfinite(k_s):
-            m1, w1 = _first_wheel(measured, wheel_times)
-            grid = np.geomspace(1e3, 1e6, 13)
-            e1 = [score(errors(_evaluate(run, m1, w1, k_s, g)[1])) for g in grid]
-            params = {"c_s_Ns_m3": float(grid[int(np.nanargmin(e1))])}
-        elif name in ("bed_compaction", "sand_content") and rerun is not None:
-            new_run, params = rerun(name)
+            params = {"c_s_Ns_m3": _first_wheel_damping(run, measured, wheel_times, k_s)}
+        elif name in ("traffic_compaction", "bed_compaction", "sand_content") and rerun is not None:
+            new_run, params = rerun(name, [st["effect"] for st in out["steps"]])
             if math.isfinite(k_s):
                 # the subgrade is the same ground: refit its spring under the new bed
                 k_new = fit_subgrade_stiffness(new_run, measured, wheel_times)

@@ -9,17 +9,19 @@ Sleeper (a rigid :class:`dem_core.BoxSleeper`, guided vertically)::
 on it.  A rail seat only pushes, hence ``max(P, 0)``.
 
 Subgrade: the DEM base is rigid; the subgrade under it is a Kelvin-Voigt
-layer in series (massless, per unit base area ``A_b``)::
+layer in series (per unit base area ``A_b``), the bed's mass ``M_bed``
+riding on it::
 
-    k_s A_b u_b + c_s A_b du_b/dt = R_b(t) - R_b(0)          (N)
+    M_bed d^2u_b/dt^2 + k_s A_b u_b + c_s A_b du_b/dt = R_b(t) - R_b(0)   (N)
 
 ``k_s`` modulus of subgrade reaction (N/m^3), ``c_s`` (N s/m^3), ``R_b`` the
 stones' force on the base, ``u_b`` its settlement (m, downward positive).
 The bed rides on the base, so the sleeper's displacement is
 ``u = u_DEM + u_b`` and the grains' vertical acceleration is
 ``a = a_DEM - d^2 u_b/dt^2`` (upward positive).  Neglected: the subgrade's
-mass and the bed's inertia on the moving base (the wheel passage loads at
-a few hertz to tens of hertz, far below the bed's own modes).
+own participating mass, and the change the moving base makes to the
+stones' forces on it (the rigid-base ``R_b`` drives the layer; the wheel
+passage loads at a few hertz to tens of hertz, below the bed's own modes).
 
 Ballast acceleration at the accelerometer's depth ``h`` below the sleeper
 bottom: the mass-weighted vertical velocity of the stones whose centre
@@ -109,27 +111,84 @@ def run_load(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, *,
     ds.attrs.update({k: v for k, v in state.items() if isinstance(v, (int, float, bool))})
     ds.attrs.update({"dt_s": dt, "wall_time_load_s": wall, "load_fraction": frac,
                      "accelerometer_depth_m": depth_m, "n_accelerometer_stones": int(sel.size),
-                     "base_area_m2": cfg.plan_area_at(0.0)})
+                     "base_area_m2": cfg.plan_area_at(0.0),
+                     "bed_mass_kg": float(np.sum(sim.masses[sim.clump_ids < 0]) + np.sum(sim.clump_masses))})
     return ds
+
+
+def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, cycles: int, *,
+                    progress: bool = False) -> dict:
+    """The traffic a bed has carried before the campaign: ``cycles`` passes of
+    the same rail-seat load history (N, at ``load_time_s``) on the sleeper,
+    each followed by settling to ``cfg.settle_ratio`` with local damping, as
+    the bed rests between trains.  A deposited bed is looser than one that
+    has carried traffic: its first loads rearrange the stones for good
+    (plastic settlement), which the measured passage, on a bed that has
+    carried years of traffic, does not show.  Returns the new state
+    (:func:`bed.bed_state`, with the unbalanced ratio after the last rest
+    and ``preload_cycles``, ``preload_settlement_m``: the sleeper's lasting
+    settlement over the cycles, downward positive)."""
+    from loadshare.dem.bed import bed_state
+
+    check_bed(state, cfg)
+    t_in, p_in = check_history(load_time_s, load_N)
+    t_load = t_in - t_in[0]
+    p_load = np.maximum(p_in, 0.0)
+    frac = cfg.load_fraction
+    dt = float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+    z_start = float(sleeper.position[2])
+    damping = sim.local_damping
+    ratio = math.inf
+    for k in range(int(cycles)):
+        t0 = float(sim.time)
+        sleeper.load["fn"] = lambda t, t0=t0: -frac * np.interp(np.asarray(t, float) - t0, t_load, p_load,
+                                                                left=0.0, right=0.0)
+        sim.local_damping = 0.0
+        sim.run(steps=int(math.ceil(float(t_load[-1]) / dt)), dt=dt)
+        sleeper.load["fn"] = lambda t: np.zeros(np.shape(t))
+        sim.local_damping = damping if damping > 0 else 0.7
+        ratio = sim.run_to_equilibrium(ratio=cfg.settle_ratio, max_steps=int(0.25 * cfg.settle_max_s / dt),
+                                       check_every=500, dt=dt)
+        if progress:
+            print(f"  preload {k + 1}/{cycles}: settlement {1e3 * (z_start - float(sleeper.position[2])):.3f} mm, "
+                  f"unbalanced ratio {ratio:.1e}", flush=True)
+    sim.local_damping = damping
+    new = dict(state)
+    new.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
+    new["unbalanced_ratio"] = float(ratio)
+    new["preload_cycles"] = int(cycles)
+    new["preload_settlement_m"] = z_start - float(sleeper.position[2])
+    return new
 
 
 def with_subgrade(ds: xr.Dataset, k_s: float, c_s: float = 0.0) -> xr.Dataset:
     """Add the subgrade's settlement to a load run (see the module doc).
 
-    ``k_s`` (N/m^3; ``inf``: rigid), ``c_s`` (N s/m^3).  Adds
+    ``k_s`` (N/m^3; ``inf``: rigid), ``c_s`` (N s/m^3).  The bed rides on
+    the base, so the base moves with the bed's mass ``M_bed`` on it (the
+    run's ``bed_mass_kg``; 0 in runs made before it was recorded)::
+
+        M_bed d^2u_b/dt^2 + c_s A_b du_b/dt + k_s A_b u_b = R_b(t) - R_b(0)
+
+    Without that mass a compliant base would follow every rattle of the
+    stones' force on it at once, which no ground does.  Adds
     ``subgrade_displacement_m``, ``sleeper_displacement_m`` and
     ``ballast_acceleration_m_s2`` (what the field measures).
     """
     t = ds["time"].values
     area = float(ds.attrs["base_area_m2"])
+    mass = float(ds.attrs.get("bed_mass_kg", 0.0))
     r = ds["base_force_N"].values
     if not math.isfinite(k_s):
         u = np.zeros_like(r)
-    elif c_s > 0:
+    elif c_s > 0 or mass > 0:
         from scipy.signal import lsim
 
-        # uniform resampling: lsim wants it, and the load run samples uniformly
-        _, u, _ = lsim(([1.0], [c_s * area, k_s * area]), r, t)
+        den = [mass, c_s * area, k_s * area] if mass > 0 else [c_s * area, k_s * area]
+        # lsim wants equal steps; the run's first sample may stand apart
+        tu = np.linspace(t[0], t[-1], len(t))
+        _, uu, _ = lsim(([1.0], den), np.interp(tu, t, r), tu - tu[0])
+        u = np.interp(t, tu, np.atleast_1d(uu))
     else:
         u = r / (k_s * area)
     out = ds.copy()
