@@ -39,8 +39,9 @@ def add_arguments(p) -> None:
                                                    "loaded passages, at most --max-passages)")
     p.add_argument("--max-passages", type=int, default=1,
                    help="loaded passages to compare, first ones first (default 1)")
-    p.add_argument("--duration", type=float, default=0.25,
-                   help="simulated seconds of each passage (default 0.25: the first bogie)")
+    p.add_argument("--duration", type=float, default=0.6,
+                   help="simulated seconds of each passage (default 0.6: the first bogie's wheels at "
+                        "45 km/h; the first wheel calibrates the subgrade, the others validate)")
     p.add_argument("--depth", type=float, default=None, help="accelerometer depth (m; default sensors)")
     p.add_argument("--bed", choices=("clean", "sandy"), default="clean",
                    help="starting bed (sandy: voids filled as Section 4.1)")

@@ -59,10 +59,10 @@ def _campaign(out: Path, name, section, n, seed, fmt, effects=()):
     return nc, truth
 
 
-#: the demo's small DEM bed (see README, DEM validation): 8-ball stones at twice the
-#: EN 13450 sizes under a 0.3 m rail-seat part
-DEM_DEMO_ARGS = ["--part-width", "0.3", "--grading-scale", "2", "--balls", "8", "--settle-max", "1.5",
-                 "--sand-cg", "30", "--candidates", "subgrade_compliance,subgrade_damping"]
+#: the demo's DEM bed (see README, DEM validation): the command's default bed (34-ball
+#: stones at twice the EN 13450 sizes under a 0.15 m rail-seat part), coarse sand, and
+#: the candidates that need no rebuilt bed
+DEM_DEMO_ARGS = ["--sand-cg", "30", "--candidates", "traffic_compaction,subgrade_compliance,subgrade_damping"]
 
 
 def _dem_validate(out: Path, camps) -> None:
