@@ -98,7 +98,7 @@ Every accepted effect that finds no true effect is *spurious*.  A control
 (no effect in the truth) is right when nothing is accepted.  Parameters are
 listed beside the truth's in the JSON, not scored.
 
-RMSE: ``rmse_before_mm``, ``rmse_after_mm``, ``rmse_after_dynamic_load_mm``
+RMSE: ``rmse_before_mm``, ``rmse_after_effects_mm``, ``rmse_after_dynamic_load_mm``
 (a transducer predicted with the dynamic wheel load estimated from the
 others) and each divided by ``noise_floor_mm`` (all from ``loop.json``).  Times are the wall-clock
 seconds of each command (ingest includes finding the passages).
@@ -485,8 +485,9 @@ def score_loop(loop_json: dict, truth: dict, layout: dict | None = None) -> dict
 
 
 def score_rmse(loop_json: dict) -> dict:
-    b, a, d, n = (loop_json.get(k) for k in ("rmse_before_mm", "rmse_after_mm", "rmse_after_dynamic_load_mm",
-                                              "noise_floor_mm"))
+    b, d, n = (loop_json.get(k) for k in ("rmse_before_mm", "rmse_after_dynamic_load_mm", "noise_floor_mm"))
+    # after the effects alone (older results carry only rmse_after_mm)
+    a = loop_json.get("rmse_after_effects_mm", loop_json.get("rmse_after_mm"))
     ok = _finite(n) and n > 0
     return {"rmse_before_mm": b, "rmse_after_mm": a, "rmse_after_dynamic_load_mm": d, "noise_floor_mm": n,
             "before_x_floor": b / n if ok and _finite(b) else float("nan"),

@@ -96,7 +96,8 @@ def run(n_passages=6, n_wagons=2, only=None):
                      "truth": "; ".join(_fmt_effect(e) for e in effects) or "none",
                      "found": _fmt_found(j), "n_accepted": len(j["accepted"]),
                      "rmse_before_mm": j["rmse_before_mm"],
-                     "rmse_after_mm": j["rmse_after_mm"], "noise_floor_mm": j["noise_floor_mm"],
+                     "rmse_after_mm": j.get("rmse_after_effects_mm", j["rmse_after_mm"]),
+                     "noise_floor_mm": j["noise_floor_mm"],
                      "rmse_dynamic_mm": j.get("rmse_after_dynamic_load_mm") or float("nan"),
                      "loop_s": dt})
         print(f"{len(rows):2d}. {name}: {rows[-1]['found']}", file=sys.stderr, flush=True)
@@ -104,7 +105,7 @@ def run(n_passages=6, n_wagons=2, only=None):
 
 
 def table(rows) -> str:
-    head = ("| # | campaign | truth | found by the loop | RMSE before [mm] | RMSE after [mm] | noise floor [mm] | "
+    head = ("| # | campaign | truth | found by the loop | RMSE before [mm] | RMSE after the effects [mm] | noise floor [mm] | "
             "after / floor | with dynamic load, held out / floor | ingest + loop [s] |")
     sep = "|---|---|---|---|---|---|---|---|---|---|"
     lines = [head, sep]

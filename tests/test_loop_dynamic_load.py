@@ -116,9 +116,11 @@ def test_long_wave_roughness_through_the_field_path(tmp_path):
         r = run_loop(tree)
     j = r.to_json()
     dl = j["dynamic_wheel_load"]
-    assert j["rmse_after_mm"] > 2.0 * j["noise_floor_mm"]          # the roughness is seen
+    assert j["rmse_after_effects_mm"] > 2.0 * j["noise_floor_mm"]          # the roughness is seen
     assert dl["heldout_over_floor"] < 1.5
-    assert dl["heldout_over_floor"] < 0.5 * j["rmse_after_mm"] / j["noise_floor_mm"]
+    assert dl["heldout_over_floor"] < 0.5 * j["rmse_after_effects_mm"] / j["noise_floor_mm"]
+    # the whole model's RMSE is the held-out one
+    assert j["rmse_after_mm"] == dl["rmse_heldout_channel_mm"] == j["rmse_after_dynamic_load_mm"]
     assert [a["effect"] for a in j["accepted"] if a["effect"] in ("support_stiffness", "sleeper_stiffness",
                                                                   "voided_sleeper", "nonlinear_support")] == []
     seat = dl["rail_seat_check"]

@@ -13,7 +13,9 @@ Quantities:
   Sec. 3.1 / 3.2 procedure where the campaign allows it);
 * ``rmse_before_mm``, ``rmse_after_mm``: the residual loop's RMSE [mm] of
   the baseline and of the final model, per sleeper and campaign-wide
-  (sleeper empty);
+  (sleeper empty; campaign-wide, the final model includes the dynamic wheel
+  load and its RMSE is that of a transducer left out, ``loop.json``
+  ``rmse_after_mm``);
 * ``accepted_effect``: one row per effect the loop accepted, ``value`` the
   RMSE after it [mm], ``detail`` its name, place and parameters.
 """

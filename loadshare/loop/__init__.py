@@ -121,8 +121,18 @@ class LoopResult:
         return self.baseline.rmse * MM
 
     @property
-    def rmse_after_mm(self) -> float:
+    def rmse_after_effects_mm(self) -> float:
+        """RMSE [mm] of the final model's fit: baseline and accepted effects."""
         return self.final.rmse * MM
+
+    @property
+    def rmse_after_mm(self) -> float:
+        """RMSE [mm] of the whole model: with the dynamic wheel load, the error of
+        predicting a transducer left out of its estimate (the in-sample figure
+        would flatter a per-sample estimate); without it, the final fit's."""
+        if self.dynamic_load and self.dynamic_load.get("rmse_heldout_channel_mm") is not None:
+            return float(self.dynamic_load["rmse_heldout_channel_mm"])
+        return self.rmse_after_effects_mm
 
     def verdict(self) -> str:
         """One plain paragraph: which effect, where, how big; what is left."""
@@ -138,8 +148,9 @@ class LoopResult:
                 pv = ", ".join(f"{k} = {v:.4g}" for k, v in s.shown_params.items())
                 parts.append(f"{s.effect.name} at {where} ({pv})")
             head = "Found: " + "; then ".join(parts)
-        tail = (f". RMSE {self.rmse_before_mm:.4f} mm before, {self.rmse_after_mm:.4f} mm after; "
-                f"noise floor {self.noise_floor_m * MM:.4f} mm.")
+        tail = (f". RMSE {self.rmse_before_mm:.4f} mm before, {self.rmse_after_effects_mm:.4f} mm after"
+                + (" the effects" if self.dynamic_load else "")
+                + f"; noise floor {self.noise_floor_m * MM:.4f} mm.")
         referred = [f for f in (self.clocks or {}).get("files", []) if f["significant"]]
         if referred:
             ref = self.clocks["reference"]
@@ -200,6 +211,7 @@ class LoopResult:
             "campaign": self.data.source,
             "rmse_before_mm": self.rmse_before_mm,
             "rmse_after_mm": self.rmse_after_mm,
+            "rmse_after_effects_mm": self.rmse_after_effects_mm,
             "noise_floor_mm": self.noise_floor_m * MM,
             "baseline": {"k_kN_per_mm": float(np.exp(b[0]) * 1e-6),
                          "k_pad_kN_per_mm": float(np.exp(b[1]) * 1e-6),
