@@ -172,10 +172,20 @@ class LoopResult:
                      f"left out of its estimate to {dl['rmse_heldout_channel_mm']:.4f} mm "
                      f"({dl['heldout_over_floor']:.2f} x the noise floor)")
             seats = dl.get("rail_seat_check") or []
-            if seats:
-                tail += (" and " + ", ".join(f"{100 * c['explained_share']:.0f} %" for c in seats)
-                         + " of the departure of the rail-seat load" + ("s" if len(seats) > 1 else "")
-                         + f" ({', '.join(c['channel'] for c in seats)}) from the static model")
+            # a load cell that the estimate does not help sees no such force:
+            # what the estimate carries there is a misfit or noise, and is said so
+            seen = [c for c in seats if c["explained_share"] > 0.1]
+            unseen = [c for c in seats if not c["explained_share"] > 0.1]
+            if seen:
+                tail += (" and " + ", ".join(f"{100 * c['explained_share']:.0f} %" for c in seen)
+                         + " of the departure of the rail-seat load" + ("s" if len(seen) > 1 else "")
+                         + f" ({', '.join(c['channel'] for c in seen)}) from the static model")
+            if unseen:
+                tail += ("; the rail-seat load" + ("s" if len(unseen) > 1 else "")
+                         + f" ({', '.join(c['channel'] for c in unseen)}) do" + ("" if len(unseen) > 1 else "es")
+                         + " not see it (share of the departure explained "
+                         + ", ".join(f"{100 * c['explained_share']:.0f} %" for c in unseen)
+                         + "): there it is no force on the sleeper")
             tail += "."
         if self.unexplained:
             tail += " Unexplained structure remains: " + "; ".join(
