@@ -203,9 +203,8 @@ def run(args) -> int:
                 _say(args, f"  {effect}: {preload} passes of the measured load before the passage")
                 new, st = load_on(cfg, preload)
                 return new, {"cycles": preload, "settlement_mm": 1e3 * st["preload_settlement_m"]}
-            c = dataclasses.replace(cfg, deposit_mu=0.0) if "bed_compaction" in accepted else cfg
+            c = dataclasses.replace(cfg, deposit_mu=0.0) if "bed_compaction" in (*accepted, effect) else cfg
             if effect == "bed_compaction":
-                c = dataclasses.replace(cfg, deposit_mu=0.0)
                 params = {"deposit_mu": 0.0}
             else:
                 c = dataclasses.replace(c, sand_content=0.0 if cfg.sand_content > 0 else args.sand_content)

@@ -42,6 +42,26 @@ from loadshare.dem.load_history import check_history
 from loadshare.dem.validation import lowpass
 
 
+def _load_dt(sim, state):
+    """The bed's time step (s): the one it was settled with."""
+    return float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+
+
+def _drive(sim, sleeper, cfg: BedConfig, load_time_s, load_N, hold_last: bool):
+    """Set the sleeper's force to ``-f max(P, 0)`` of the history from now on
+    (held at its last value after it with ``hold_last``, else 0); returns
+    the history's time (s, from its start) and load (N, clipped at 0)."""
+    t_in, p_in = check_history(load_time_s, load_N)
+    t_load = t_in - t_in[0]
+    p_load = np.maximum(p_in, 0.0)
+    frac = cfg.load_fraction
+    t0 = float(sim.time)
+    after = float(p_load[-1]) if hold_last else 0.0
+    sleeper.load["fn"] = lambda t: -frac * np.interp(np.asarray(t, float) - t0, t_load, p_load,
+                                                    left=0.0, right=after)
+    return t_load, p_load
+
+
 def run_load(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, *,
              depth_m: float = 0.12, sample_rate_hz: float = 2000.0,
              lowpass_hz: float | None = 200.0, progress: bool = False) -> xr.Dataset:
@@ -56,15 +76,11 @@ def run_load(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, *,
     the bed state, ``dt_s``, ``wall_time_load_s``.
     """
     check_bed(state, cfg)
-    t_in, p_in = check_history(load_time_s, load_N)
-    t_load = t_in - t_in[0]
-    p_load = np.maximum(p_in, 0.0)
-    frac = cfg.load_fraction
     t0 = float(sim.time)
-    sleeper.load["fn"] = lambda t: -frac * np.interp(np.asarray(t, float) - t0, t_load, p_load,
-                                                    left=0.0, right=float(p_load[-1]))
+    t_load, p_load = _drive(sim, sleeper, cfg, load_time_s, load_N, hold_last=True)
+    frac = cfg.load_fraction
     sim.local_damping = 0.0
-    dt = float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+    dt = _load_dt(sim, state)
     z0 = float(sleeper.position[2])
     bottom = z0 - float(sleeper.half_extents[2])
     cx = sim.clump_positions
@@ -131,18 +147,12 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
     from loadshare.dem.bed import bed_state
 
     check_bed(state, cfg)
-    t_in, p_in = check_history(load_time_s, load_N)
-    t_load = t_in - t_in[0]
-    p_load = np.maximum(p_in, 0.0)
-    frac = cfg.load_fraction
-    dt = float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+    dt = _load_dt(sim, state)
     z_start = float(sleeper.position[2])
     damping = sim.local_damping
     ratio = math.inf
     for k in range(int(cycles)):
-        t0 = float(sim.time)
-        sleeper.load["fn"] = lambda t, t0=t0: -frac * np.interp(np.asarray(t, float) - t0, t_load, p_load,
-                                                                left=0.0, right=0.0)
+        t_load, _ = _drive(sim, sleeper, cfg, load_time_s, load_N, hold_last=False)
         sim.local_damping = 0.0
         sim.run(steps=int(math.ceil(float(t_load[-1]) / dt)), dt=dt)
         sleeper.load["fn"] = lambda t: np.zeros(np.shape(t))

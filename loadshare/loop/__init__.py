@@ -641,7 +641,7 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     diag1 = diagnose(data, Y1, R1, tau1)
     from loadshare.loop.report import unexplained_structure, corrected_sharing
 
-    dyn, axle_diag = None, None
+    dyn, dyn_diag = None, None
     if st.dynamic_load and np.isfinite(noise) and noise > 0:
         from loadshare.loop.dynamic_load import estimate, rail_seat_check
 
@@ -650,13 +650,11 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
         dyn["rail_seat_check"] = rail_seat_check(model, Y1, R1, est)
         if est.rmse_heldout_m <= st.structure_ratio * noise:
             # an axle whose residual the dynamic wheel load carries (a heavy
-            # locomotive's larger dynamic force) is explained; one it does not
-            # carry, or that the impacts point to, still stands out
-            axle_diag = diagnose(data, Y1, [pl.heldout for pl in est.passages], tau1)
-    unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio, axle_diag=axle_diag)
-    if axle_diag is not None:
-        # what was left over the whole record is the dynamic wheel load
-        unexplained = [u for u in unexplained if u["where"]]
+            # locomotive's larger dynamic force) is explained, and so is what
+            # the whole record leaves; an axle it does not carry, or that the
+            # impacts point to, still stands out
+            dyn_diag = diagnose(data, Y1, [pl.heldout for pl in est.passages], tau1)
+    unexplained = unexplained_structure(data, diag1, noise, st.structure_ratio, dynamic_diag=dyn_diag)
     sharing = corrected_sharing(model, base, cur, effects)
     from loadshare.loop.clocks import refer_clocks, referred_time_offset
 

@@ -138,12 +138,8 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
     lo_pad = max(DAMPING_TIME_BOUND_S - d_m, 0.0) + 3 * (se if np.isfinite(se) else np.inf)
     hi_pad = d_m + 3 * (se if np.isfinite(se) else np.inf)
     shifts, stream_of = {}, {}
-    sl = model.layout(effects)
     for p in passages:
-        total = np.zeros(model.n_channels)
-        for e, s in zip(effects, sl):
-            if hasattr(e, "shift"):
-                total = total + e.shift(theta[s], model, p)
+        total = model.channel_shift(theta, effects, p)
         for c, f in enumerate(p.files):
             shifts.setdefault(f, []).append(float(total[c]))
             stream_of[f] = data.channels[c].stream

@@ -25,23 +25,25 @@ MM = 1e3
 C70E_WHEELBASE_M = 1.83
 
 
-def unexplained_structure(data, diag, noise_m, ratio=2.0, peer_ratio=2.0, axle_diag=None) -> list:
+def unexplained_structure(data, diag, noise_m, ratio=2.0, peer_ratio=2.0, dynamic_diag=None) -> list:
     """Located residual structure that no accepted effect explains.
 
     A place is reported when its residual RMSE exceeds ``1.5`` times the
     noise floor and ``peer_ratio`` times the median of its peers (the other
     channels, axles or passages); the record as a whole when its RMSE exceeds
-    ``ratio`` times the noise floor.  ``axle_diag``, where given, is the
+    ``ratio`` times the noise floor.  ``dynamic_diag``, where given, is the
     diagnosis of what the dynamic wheel load leaves (:mod:`.dynamic_load`),
-    which the axles are judged on: a wheel-borne force it carries is no
-    longer unexplained (impacts are judged on the accelerometers)."""
+    which the axles and the whole record are judged on: a wheel-borne force
+    it carries is no longer unexplained (impacts are judged on the
+    accelerometers); the channels, sleepers and passages are judged on
+    ``diag``, where a track or sensor effect would show."""
     nf = noise_m * MM
     if not np.isfinite(nf) or nf <= 0:
         return []
     lim = 1.5 * nf
     out = []
     per_ch = diag["per_channel_rmse_mm"]
-    per_ax = (axle_diag or diag)["per_axle_rmse_mm"]
+    per_ax = (dynamic_diag or diag)["per_axle_rmse_mm"]
     vals = np.array([v for v in per_ax.values() if np.isfinite(v)])
     if vals.size >= 4:
         med = float(np.median(vals))
@@ -89,8 +91,9 @@ def unexplained_structure(data, diag, noise_m, ratio=2.0, peer_ratio=2.0, axle_d
             if v > lim and v > peer_ratio * med:
                 out.append({"where": {"passage": name},
                             "what": f"passage {name} leaves {v:.4f} mm RMS, {v / med:.1f} times the median passage"})
-    if not out and diag["rmse_mm"] > ratio * nf:
-        out.append({"where": {}, "what": (f"residual of {diag['rmse_mm']:.4f} mm RMS is {diag['rmse_mm'] / nf:.2f} x "
+    rec = (dynamic_diag or diag)["rmse_mm"]
+    if not out and rec > ratio * nf:
+        out.append({"where": {}, "what": (f"residual of {rec:.4f} mm RMS is {rec / nf:.2f} x "
                                           f"the noise floor over the whole record")})
     return out
 
