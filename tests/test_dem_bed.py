@@ -146,3 +146,25 @@ def test_validate_command_bad_input(tmp_path, capsys):
     (tmp_path / "c.nc").write_bytes(b"")
     assert main(["dem", "validate", str(tmp_path / "c.nc"), "--candidates", "magic"]) == 2
     assert "unknown candidate 'magic'" in capsys.readouterr().err
+
+
+def test_acceleration_band_from_the_load_and_its_quiet_record():
+    from loadshare.commands.dem_validate import acceleration_band, quiet_load
+
+    rng = np.random.default_rng(4)
+    fs = 2000.0
+    t = np.arange(int(1.6 * fs)) / fs
+    wheel = 1.0
+    force = 4e4 * np.exp(-((t - wheel) / 0.05) ** 2) * (1 + 0.02 * np.sin(2 * np.pi * 200.0 * t))
+    logged = force + 200.0 * rng.standard_normal(t.size)
+    quiet = quiet_load(t, logged, [wheel])
+    assert quiet.size == int(round(0.75 * fs))
+    window = t >= 0.7
+    b = acceleration_band("auto", t, logged, window, quiet)
+    # a dynamic force of up to 800 N at 200 Hz under the wheel stands above the 200 N noise
+    assert 200.0 < b["upper_hz"] < 200.0 * 2 ** (1 / 3)
+    assert acceleration_band("350", t, logged, window, quiet) == {"upper_hz": 350.0, "why": "given"}
+    assert acceleration_band("auto", t, logged, window, quiet[:5])["upper_hz"] == 200.0
+    for bad in ("fast", "-5"):
+        with pytest.raises(InputError, match="--band"):
+            acceleration_band(bad, t, logged, window, quiet)

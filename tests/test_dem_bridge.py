@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from loadshare.dem.load_history import passage_histories, wheel_times_from_load
+from loadshare.dem.load_history import (passage_histories, signal_band_hz, wheel_times_from_load,
+                                        without_noise)
 from loadshare.dem.sphere_slice import BallastBedConfig, simulate_ballast_bed
 from loadshare.dem.validation import G0, compare
 from loadshare.errors import InputError
@@ -139,6 +140,43 @@ def test_wheel_times_from_load():
     t = np.linspace(0, 0.1, 1001)
     wt = wheel_times_from_load(t, _two_wheels(t))
     np.testing.assert_allclose(wt, WHEELS, atol=2e-4)
+
+
+def _wheel_with_hum(fs=2000.0, hum_hz=250.0, noise_n=200.0, seed=0):
+    """A 30 kN wheel pulse with a 300 N dynamic force at ``hum_hz``, white
+    sensor noise of ``noise_n`` N RMS, and a quiet record of the same noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(2 * fs)) / fs
+    signal = 3e4 * np.exp(-((t - 1.0) / 0.05) ** 2) + 300.0 * np.sin(2 * np.pi * hum_hz * t)
+    return t, signal, signal + noise_n * rng.standard_normal(t.size), noise_n * rng.standard_normal(int(fs))
+
+
+def test_signal_band_ends_above_the_last_force_above_the_noise():
+    t, _, logged, quiet = _wheel_with_hum(hum_hz=250.0)
+    b = signal_band_hz(t, logged, quiet)
+    # the top of the third-octave band that holds 250 Hz; above it the record is noise
+    assert 250.0 < b["upper_hz"] < 250.0 * 2 ** (1 / 3)
+    assert b["cap_hz"] == pytest.approx(800.0)
+    assert max(r for c, r in b["bands"] if c > 400) < 2.0
+    t, _, logged, quiet = _wheel_with_hum(hum_hz=500.0)
+    assert 500.0 < signal_band_hz(t, logged, quiet)["upper_hz"] < 500.0 * 2 ** (1 / 3)
+    assert signal_band_hz(t, logged, quiet[:10])["upper_hz"] is None
+
+
+def test_without_noise_keeps_the_force_and_drops_the_noise():
+    t, signal, logged, quiet = _wheel_with_hum()
+    clean = without_noise(t, logged, quiet)
+    err_before = float(np.std(logged - signal))
+    err_after = float(np.std(clean - signal))
+    assert err_before == pytest.approx(200.0, rel=0.05)
+    assert err_after < 0.5 * err_before
+    # the dynamic force keeps its amplitude (power subtraction does not shrink it)
+    hum = np.fft.rfft(clean - signal + 300.0 * np.sin(2 * np.pi * 250.0 * t))
+    amp = 2 * np.abs(hum[int(round(250.0 * t.size / 2000.0))]) / t.size
+    assert amp == pytest.approx(300.0, rel=0.1)
+    assert float(clean.max()) == pytest.approx(float(signal.max()), rel=0.02)
+    # no quiet record: the record unchanged
+    np.testing.assert_array_equal(without_noise(t, logged, quiet[:10]), logged)
 
 
 def test_bad_input():

@@ -43,6 +43,12 @@ def add_arguments(p) -> None:
                    help="simulated seconds of each passage (default 0.6: the first bogie's wheels at "
                         "45 km/h; the first wheel calibrates the subgrade, the others validate)")
     p.add_argument("--depth", type=float, default=None, help="accelerometer depth (m; default sensors)")
+    p.add_argument("--keep-load-noise", action="store_true",
+                   help="drive the DEM with the load record as logged, its sensor noise included "
+                        "(default: the noise power taken out against the record before the first wheel)")
+    p.add_argument("--band", default="auto",
+                   help="upper frequency (Hz) of the acceleration comparison; default 'auto': the "
+                        "band in which the rail-seat load carries force above its noise")
     p.add_argument("--bed", choices=("clean", "sandy"), default="clean",
                    help="starting bed (sandy: voids filled as Section 4.1)")
     p.add_argument("--region", choices=("rail-seat", "half-section"), default="rail-seat",
@@ -70,7 +76,7 @@ def add_arguments(p) -> None:
                    help="loop candidates in order (default: all; bed_compaction and sand_content "
                         "rebuild the bed)")
     p.add_argument("--json", default=None, help="write the result as JSON")
-    p.add_argument("-o", "--out", default=None, help="folder for the overlay figure")
+    p.add_argument("-o", "--out", default=None, help="folder for the overlay figure and the compared histories (netCDF)")
     p.add_argument("--threads", type=int, default=None, help="numba threads for the kernels (default: all cores)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -128,6 +134,40 @@ def loaded_passages(tree, sleeper, limit) -> list[str]:
     return [p for p in ids if peaks.get(p, 0) > 0.2 * top][:max(1, limit)]
 
 
+def quiet_load(t, load, wheel_times, *, before_s: float = 0.25):
+    """The rail-seat load record with no wheel near: the samples more than
+    ``before_s`` before the first wheel (a wheel loads a sleeper from about
+    1.5 m away, 0.12 s at 45 km/h).  Its spread is the load cell's noise."""
+    wt = np.asarray(wheel_times, float)
+    first = float(wt[0]) if wt.size else float(t[0])
+    return np.asarray(load, float)[np.asarray(t, float) < first - before_s]
+
+
+def acceleration_band(text, t, load, window, quiet, *, fallback_hz: float = 200.0) -> dict:
+    """The upper frequency (Hz) of the acceleration comparison for one passage:
+    ``text`` a number, or "auto" for :func:`load_history.signal_band_hz` of the
+    load in ``window`` against its ``quiet`` record (:func:`quiet_load`).
+    With no quiet record, or no band above the noise, ``fallback_hz``.
+    Returns ``{"upper_hz", "why", ...}``."""
+    from loadshare.dem.load_history import signal_band_hz
+
+    if str(text).strip().lower() != "auto":
+        try:
+            hz = float(text)
+        except ValueError:
+            raise InputError(f"must be a frequency in Hz or 'auto', got {text!r}", key="--band") from None
+        if not hz > 0:
+            raise InputError(f"must be positive, got {text!r}", key="--band")
+        return {"upper_hz": hz, "why": "given"}
+    # the DEM's histories are sampled at 2 kHz (run_load's default)
+    b = signal_band_hz(t[window], load[window], quiet, cap_hz=0.4 * 2000.0)
+    if b["upper_hz"] is None:
+        return dict(b, upper_hz=fallback_hz,
+                    why=f"the load's noise could not be measured ({quiet.size} quiet samples); default")
+    return dict(b, why=f"the load's signal is above twice its noise up to there; "
+                       f"{quiet.size} quiet samples before the first wheel")
+
+
 def estimate_seconds(cfg, duration_s) -> tuple[int, float]:
     """Particles and a rough wall time (s): settling (at most ``settle_max_s``)
     plus the load run, at :data:`RATE_SPHERE_STEPS_S`."""
@@ -145,7 +185,7 @@ def run(args) -> int:
 
     from loadshare.dem import bed as bedmod
     from loadshare.dem.dem_loop import run_dem_loop
-    from loadshare.dem.load_history import passage_histories
+    from loadshare.dem.load_history import passage_histories, without_noise
     from loadshare.dem.loading import run_load, traffic_preload
     from loadshare.dem.validation import overlay_figure
 
@@ -188,11 +228,17 @@ def run(args) -> int:
         if len(wheels) == 0:
             raise InputError(f"passage {pid}: no wheel within {args.duration} s", key="--duration")
 
+        quiet = quiet_load(t, p, h["wheel_times_s"])
+        band = acceleration_band(args.band, t, p, m, quiet)
+        _say(args, f"passage {pid}: acceleration compared below {band['upper_hz']:.0f} Hz ({band['why']})")
+        drive = p[m] if args.keep_load_noise else without_noise(t[m], p[m], quiet)
+
         def load_on(c, preload=0):
             sim, sl, st = bedmod.settled_bed(c, cache, progress=not args.quiet)
             if preload:
-                st = traffic_preload(sim, sl, st, c, t[m], p[m], preload, progress=not args.quiet)
-            return run_load(sim, sl, st, c, t[m], p[m], depth_m=depth, progress=not args.quiet), st
+                st = traffic_preload(sim, sl, st, c, t[m], drive, preload, progress=not args.quiet)
+            return run_load(sim, sl, st, c, t[m], drive, depth_m=depth, lowpass_hz=band["upper_hz"],
+                            progress=not args.quiet), st
 
         run0, state = load_on(cfg)
 
@@ -216,7 +262,7 @@ def run(args) -> int:
                             candidates=cands,
                             say=lambda s: _say(args, s))
         results.append({"passage": pid, "loop": loop, "measured": meas, "state": state,
-                        "wheels": wheels})
+                        "wheels": wheels, "band": band})
     first = results[0]
     bed = {k: first["state"].get(k) for k in ("particles", "clumps", "sand", "balls_per_stone",
                                                "porosity", "coordination", "unbalanced_ratio")}
@@ -226,7 +272,9 @@ def run(args) -> int:
            "before": first["loop"]["before"],
            **first["loop"]["final"],
            "steps": first["loop"]["steps"], "tried": first["loop"]["tried"],
-           "per_passage": [{"passage": r["passage"], **r["loop"]["final"]} for r in results],
+           "acceleration_band_hz": first["band"]["upper_hz"],
+           "per_passage": [{"passage": r["passage"], "acceleration_band": r["band"], **r["loop"]["final"]}
+                           for r in results],
            "subgrade_k_N_m3": first["loop"]["k_s"], "subgrade_c_Ns_m3": first["loop"]["c_s"],
            "wall_time_s": time.perf_counter() - t_wall}
     print(format_result(out))
@@ -236,12 +284,40 @@ def run(args) -> int:
         overlay_figure([(f"{args.bed}, passage {r['passage']}", r["measured"], r["loop"]["simulated"],
                          r["wheels"]) for r in results], fig)
         print(f"wrote {fig}")
+        for r in results:
+            nc = Path(args.out) / f"dem_validate_{args.bed}_{r['passage']}.nc"
+            write_histories(nc, r["measured"], r["loop"]["simulated"], r["wheels"],
+                            title=f"loadshare dem validate: sleeper {sleeper}, passage {r['passage']}, "
+                                  f"{args.bed} bed")
+            print(f"wrote {nc}")
     if args.json:
         from loadshare.atomic import write_text
 
         write_text(Path(args.json), json.dumps(out, indent=2, default=_json_default))
         print(f"wrote {args.json}")
     return 0
+
+
+def write_histories(path, measured, simulated, wheels, *, title: str) -> None:
+    """The compared histories as one netCDF file (CF): the measured ones on
+    ``time_measured``, the simulation's on ``time_simulated`` (s since the
+    compared window's start), SI units, displacement downward, acceleration
+    upward; ``wheel_time_s`` the wheels over the sleeper."""
+    import xarray as xr
+
+    from loadshare.atomic import atomic_path
+
+    ds = xr.Dataset(attrs={"Conventions": "CF-1.10", "title": title, "source": "loadshare dem validate"})
+    for prefix, src, dim in (("measured", measured, "time_measured"), ("simulated", simulated, "time_simulated")):
+        ds.coords[dim] = (dim, np.asarray(src["time"].values, float),
+                          {"units": "s", "standard_name": "time", "long_name": f"{prefix} time since the window's start"})
+        for name, da in src.data_vars.items():
+            if da.dims == ("time",):
+                attrs = {k: v for k, v in da.attrs.items() if isinstance(v, (str, int, float))}
+                ds[f"{prefix}_{name}"] = (dim, np.asarray(da.values, float), attrs)
+    ds["wheel_time_s"] = ("wheel", np.asarray(wheels, float), {"units": "s", "long_name": "wheel over the sleeper"})
+    with atomic_path(path, suffix=".nc") as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4")
 
 
 def _candidates(text):
@@ -282,5 +358,6 @@ def format_result(out: dict) -> str:
     if rejected:
         lines.append("not accepted: " + ", ".join(rejected))
     acc = out["acceleration_peak_error_pct"]["per_wheel"]
-    lines.append("per-wheel acceleration difference %: " + " ".join(f"{v:+.1f}" for v in acc))
+    lines.append("per-wheel acceleration difference %: " + " ".join(f"{v:+.1f}" for v in acc)
+                 + (f" (below {out['acceleration_band_hz']:.0f} Hz)" if out.get("acceleration_band_hz") else ""))
     return "\n".join(lines)

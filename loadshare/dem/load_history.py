@@ -50,6 +50,103 @@ def wheel_times_from_load(t, load, min_separation_s=0.02, rel_height=0.3):
 
 
 
+def signal_band_hz(t, load, quiet_load, *, snr: float = 2.0, cap_hz: float | None = None,
+                   lowest_hz: float = 10.0) -> dict:
+    """The band in which a measured load history carries force, not noise.
+
+    The DEM is driven by the measured rail-seat load, so above the
+    frequency where the load cell's record is its own noise the model is
+    shaken by the sensor, and a comparison of accelerations there
+    validates nothing.  With ``S(f)`` the power spectral density (Welch)
+    of ``load`` (N, on ``t``, s) and ``N(f)`` that of ``quiet_load`` (the
+    same channel with no wheel near: its noise), both averaged over
+    third-octave bands from ``lowest_hz``, the upper edge is the top of
+    the highest band with ``S > snr N``, at most ``cap_hz`` (default 0.8
+    of the record's Nyquist frequency).
+
+    Returns ``{"upper_hz", "cap_hz", "bands": [(centre_hz, S/N), ...]}``;
+    ``upper_hz`` is None when the quiet record is shorter than 64 samples
+    or no band clears ``snr``.
+    """
+    t = np.asarray(t, float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    cap = 0.8 * 0.5 * fs if cap_hz is None else min(float(cap_hz), 0.8 * 0.5 * fs)
+    out = {"upper_hz": None, "cap_hz": float(cap), "bands": []}
+    spectra = _load_and_noise_psd(fs, load, quiet_load)
+    if spectra is None:
+        return out
+    f, s_load, s_noise = spectra
+    centre = lowest_hz
+    while centre * 2 ** (1 / 6) <= cap:
+        lo, hi = centre * 2 ** (-1 / 6), centre * 2 ** (1 / 6)
+        m = (f >= lo) & (f < hi)
+        if np.any(m) and np.mean(s_noise[m]) > 0:
+            ratio = float(np.mean(s_load[m]) / np.mean(s_noise[m]))
+            out["bands"].append((float(centre), ratio))
+            if ratio > snr:
+                out["upper_hz"] = float(min(hi, cap))
+        centre *= 2 ** (1 / 3)
+    return out
+
+
+def _load_and_noise_psd(fs, load, quiet_load):
+    """Welch PSDs (N^2/Hz) of a load record and of its quiet (noise) record
+    on one frequency grid, or None when either is under 64 samples."""
+    from scipy.signal import welch
+
+    quiet = np.asarray(quiet_load, float)
+    quiet = quiet[np.isfinite(quiet)]
+    load = np.asarray(load, float)
+    load = load[np.isfinite(load)]
+    if quiet.size < 64 or load.size < 64:
+        return None
+    n = int(min(256, quiet.size // 2, load.size // 2))
+    f, s_load = welch(load - load.mean(), fs, nperseg=n)
+    _, s_noise = welch(quiet - quiet.mean(), fs, nperseg=n)
+    return f, s_load, s_noise
+
+
+def without_noise(t, load, quiet_load, *, keep_below_hz: float = 20.0):
+    """A measured load history (N, on equally spaced ``t``, s) with its
+    sensor noise taken out, for driving a model with it.
+
+    A load cell's noise is no force on the sleeper, yet fed to the DEM it
+    shakes the bed as a force would (white noise of a few hundred newtons
+    excites the stones' contact modes at 100-300 Hz).  Power spectral
+    subtraction: with ``S(f)`` the PSD of the record and ``N(f)`` that of
+    ``quiet_load`` (the channel with no wheel near), each Fourier
+    component above ``keep_below_hz`` is scaled by
+
+        g(f) = sqrt(max(0, 1 - N(f) / S(f)))
+
+    so that the expected power left at ``f`` is the signal's, ``S - N``
+    (unbiased in power, where a Wiener filter would shrink the signal by
+    ``1 - N/S``).  The part below ``keep_below_hz`` (the quasi-static
+    wheel load, signal-to-noise in the thousands) passes untouched; the
+    gain acts on the rest, so the large slow load leaks nothing through
+    the window's edges.  Returns the record unchanged when the quiet
+    record is under 64 samples."""
+    from loadshare.dem.validation import lowpass
+
+    t = np.asarray(t, float)
+    load = np.asarray(load, float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    spectra = _load_and_noise_psd(fs, load, quiet_load)
+    if spectra is None or load.size < 16:
+        return load.copy()
+    f, s_load, s_noise = spectra
+    # a five-bin running mean steadies the ratio where N is close to S
+    box = np.ones(5) / 5.0
+    s_load, s_noise = (np.convolve(v, box, mode="same") for v in (s_load, s_noise))
+    slow = lowpass(t, load, keep_below_hz)
+    fast = load - slow
+    freq = np.fft.rfftfreq(load.size, 1.0 / fs)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.interp(freq, f, s_noise) / np.interp(freq, f, s_load)
+    gain = np.sqrt(np.clip(1.0 - np.nan_to_num(ratio, nan=1.0), 0.0, 1.0))
+    return slow + np.fft.irfft(np.fft.rfft(fast) * gain, n=load.size)
+
+
 # ------------------------------------------------------------ campaign side
 
 def _pick_channel(sensors, quantity, sleeper, side=None, want_depth=False):
