@@ -168,3 +168,24 @@ def test_acceleration_band_from_the_load_and_its_quiet_record():
     for bad in ("fast", "-5"):
         with pytest.raises(InputError, match="--band"):
             acceleration_band(bad, t, logged, window, quiet)
+
+
+def test_demo_says_which_bed_the_guard_refused(tmp_path, monkeypatch):
+    import json
+
+    from loadshare.commands import demo, dem_validate
+
+    def fake_run(a):
+        if a.bed == "sandy":
+            raise InputError("bed is not settled: unbalanced-force ratio 1.21e-03 > 1e-04", key="bed")
+        (tmp_path / "clean_dem.json").write_text(json.dumps({
+            "displacement_peak_error_pct": 2.0, "acceleration_peak_error_pct": {"mean": 5.9},
+            "acceleration_band_hz": 570.0, "steps": [{"effect": "traffic_compaction"}]}))
+        return 0
+
+    monkeypatch.setattr(dem_validate, "run", fake_run)
+    camps = {"clean": (tmp_path / "clean.nc", None), "sandy": (tmp_path / "sandy.nc", None)}
+    lines = demo._dem_validate(tmp_path, camps)
+    assert lines[0].startswith("  DEM clean bed: sleeper displacement peak +2.0 %")
+    assert "5.9 % (below 570 Hz), after traffic_compaction" in lines[0]
+    assert lines[1] == "  DEM sandy bed: refused, key bed: bed is not settled: unbalanced-force ratio 1.21e-03 > 1e-04"

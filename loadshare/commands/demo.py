@@ -65,18 +65,34 @@ def _campaign(out: Path, name, section, n, seed, fmt, effects=()):
 DEM_DEMO_ARGS = ["--sand-cg", "30", "--candidates", "traffic_compaction,subgrade_compliance,subgrade_damping"]
 
 
-def _dem_validate(out: Path, camps) -> None:
+def _dem_validate(out: Path, camps) -> list[str]:
+    """The DEM validation of the clean and the sandy bed; one summary line
+    each.  A bed the state guard refuses is said so, and the other still runs."""
     import argparse
+    import json
 
     from loadshare.commands import dem_validate
+    from loadshare.errors import InputError
 
+    lines = []
     for name in ("clean", "sandy"):
         p = argparse.ArgumentParser()
         dem_validate.add_arguments(p)
-        a = p.parse_args([str(camps[name][0]), "--bed", name, "--json", str(out / f"{name}_dem.json"),
+        js = out / f"{name}_dem.json"
+        a = p.parse_args([str(camps[name][0]), "--bed", name, "--json", str(js),
                           "-o", str(out), "--cache", str(out / "dem-cache"), *DEM_DEMO_ARGS])
         _say(f"[{name}] DEM validation")
-        dem_validate.run(a)
+        try:
+            dem_validate.run(a)
+        except InputError as e:
+            lines.append(f"  DEM {name} bed: refused, {e}")
+            continue
+        r = json.loads(js.read_text())
+        lines.append(f"  DEM {name} bed: sleeper displacement peak {r['displacement_peak_error_pct']:+.1f} %, "
+                     f"mean per-wheel acceleration peak difference "
+                     f"{r['acceleration_peak_error_pct']['mean']:.1f} % (below {r['acceleration_band_hz']:.0f} Hz), "
+                     f"after {', '.join(st['effect'] for st in r['steps']) or 'no step'}")
+    return lines
 
 
 def _fmt_row(vals):
@@ -123,8 +139,7 @@ def run(args):
     diff = compare(results["clean"], results["sandy"])
     write_json(out / "compare_clean_sandy.json", diff)
 
-    if args.dem:
-        _dem_validate(out, camps)
+    dem_lines = _dem_validate(out, camps) if args.dem else []
     lines = [f"loadshare demo: wrote {out}/ in {time.time() - t_start:.0f} s"]
     for name in ("clean", "sandy"):
         res, truth = results[name], camps[name][1]
@@ -142,6 +157,8 @@ def run(args):
         lines.append(f"  loop on {name}: {lr.verdict()}")
         if name == "site-x":
             lines.append(f"         (the generator's undeclared effect: {SITE_X_EFFECT})")
+    lines.extend(dem_lines)
     lines.append("  reports: " + ", ".join(str(out / f"{n}_report.html") for n in camps))
     print("\n".join(lines))
-    return 0
+    # a bed the guard refused is a validation that did not happen
+    return 1 if any(": refused," in ln for ln in dem_lines) else 0
