@@ -31,6 +31,22 @@ def test_sizes_follow_the_grading():
         grading_curve("sand")
 
 
+def test_sand_stiffness_follows_eq13_at_the_grains_size():
+    # the paper's sand, enlarged 5x (1-4 mm, r = 1.25 mm): Table 4's 2.0e5 / 1.5e5 N/m
+    kn, ks = BedConfig(sand_cg=5.0, sand_content=0.5).sand_stiffness()
+    assert kn == pytest.approx(math.pi * 1.25e-3 * 1e8 / 2) and kn == pytest.approx(2.0e5, rel=0.02)
+    assert ks == pytest.approx(kn * 3 / 4) and ks == pytest.approx(1.5e5, rel=0.02)
+    # linear in the grain size: a coarse-grained layer stays as stiff
+    kn30, _ = BedConfig(sand_cg=30.0, sand_content=0.5).sand_stiffness()
+    assert kn30 == pytest.approx(6 * kn)
+    assert BedConfig(sand_kn_N_m=3e5, sand_content=0.5).sand_stiffness() == pytest.approx((3e5, 2.25e5))
+    # a bed without sand does not depend on the sand's settings
+    assert BedConfig().key() == BedConfig(sand_cg=30.0, sand_modulus_Pa=2e8).key()
+    assert BedConfig(sand_content=0.5).key() != BedConfig(sand_content=0.5, sand_cg=30.0).key()
+    with pytest.raises(InputError, match="sand_modulus_Pa"):
+        BedConfig(sand_modulus_Pa=-1.0).validate()
+
+
 def test_region_and_load_share():
     half = BedConfig(region="half-section")
     # half cross-section: trapezoid 1.75 m on top, 1.75 + 0.35 * 1.75 at the base, half a spacing long
@@ -94,6 +110,24 @@ def test_tiny_bed_state_and_cache(tiny):
     assert st2["cached"] and sim2.n_spheres == sim.n_spheres
     np.testing.assert_array_equal(sim2.positions, sim.positions)
     assert bed_state(sim2, TINY)["porosity"] == pytest.approx(state["porosity"])
+
+
+def test_unsettled_cached_bed_settles_on_where_it_stopped(tmp_path):
+    import numba
+
+    numba.set_num_threads(1)
+    short = dataclasses.replace(TINY, settle_max_s=0.02)
+    _, _, first = settled_bed(short, tmp_path)
+    assert first["unbalanced_ratio"] > 1e-4 and not first["cached"]
+    with pytest.raises(InputError, match="run again: a cached bed settles on"):
+        check_bed(first, short)
+    sim, _, again = settled_bed(short, tmp_path)
+    assert again["cached"] and again["settle_resumed"] == 1
+    # it went on from the saved state (0.005 s more each call), and saved where it got to
+    assert sim.time > 0.02
+    sim3, _, third = settled_bed(short, tmp_path)
+    assert third["settle_resumed"] == (1 if again["unbalanced_ratio"] <= 1e-4 else 2)
+    assert sim3.time >= sim.time
 
 
 def test_tiny_validation_agrees(tiny):

@@ -56,7 +56,14 @@ The void volume ``V_v = n V`` below the bed top gives the sand count
 times ``sand_cg`` (coarse-graining factor).  They are poured in 10 equal
 batches over the footprint, each settled to ``settle_ratio``, then a top
 layer ``sand_top_m`` thick falls on the bed.  Sand: density 2650 kg/m^3,
-``k_n = 2e5``, ``k_s = 1.5e5 N/m``, ``mu = 0.65`` (Table 4).  Ballast-sand
+``mu = 0.65`` (Table 4) and the Eq. 13-14 stiffness at the grains' own size,
+``k_n = pi r^2 E_c / (R_A + R_B) = pi r E_c / 2`` with ``r = R_A = R_B``
+half the mean enlarged diameter, ``k_s = k_n / k*``, ``E_c = 1e8 Pa``,
+``k* = 4/3`` (the paper's 2.0e5 / 1.5e5 N/m are these at r = 1.25 mm,
+its sand enlarged 5x).  A linear spring that grows with the grain keeps a
+coarse-grained layer as stiff as the fine one (a layer of grains of size
+``d`` is ``k_n / d`` stiff per unit area over its thickness); a fixed
+2e5 N/m at 30x left the sand 6x too soft.  Ballast-sand
 contacts inherit both (PFC's linear-model rule): springs in series
 ``k = k_1 k_2 / (k_1 + k_2)``, friction ``min(mu_1, mu_2)``.
 """
@@ -116,8 +123,10 @@ class BedConfig:
     sand_porosity: float = 0.40
     sand_top_m: float = 0.02
     sand_batches: int = 10
-    sand_kn_N_m: float = 2.0e5
-    sand_ks_N_m: float = 1.5e5
+    sand_modulus_Pa: float = 1.0e8        # E_c of Eq. 13
+    sand_stiffness_ratio: float = 4.0 / 3.0   # k* of Eq. 14
+    sand_kn_N_m: float | None = None      # None: Eq. 13 at the enlarged grains' mean radius
+    sand_ks_N_m: float | None = None      # None: Eq. 14
     sand_mu: float = 0.65
     sand_density_kg_m3: float = 2650.0
     seed: int = 1
@@ -129,8 +138,10 @@ class BedConfig:
         for name in ("depth_m", "top_half_width_m", "slope", "sleeper_length_m", "sleeper_width_m",
                      "spacing_m", "part_width_m", "sleeper_mass_kg", "grading_scale", "kn_N_m",
                      "ks_N_m", "density_kg_m3", "settle_ratio", "settle_max_s", "max_ratio",
-                     "sand_cg", "sand_kn_N_m", "sand_ks_N_m"):
+                     "sand_cg", "sand_modulus_Pa", "sand_stiffness_ratio", "sand_kn_N_m", "sand_ks_N_m"):
             v = getattr(self, name)
+            if v is None and name in ("sand_kn_N_m", "sand_ks_N_m"):
+                continue
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"must be a positive number, got {v!r}", key=name)
         if not (isinstance(self.balls, int) and 1 <= self.balls <= 200):
@@ -187,11 +198,28 @@ class BedConfig:
         z = np.linspace(0.0, self.depth_m, 65)
         return float(np.trapezoid([self.plan_area_at(v) for v in z], z))
 
+    def sand_stiffness(self) -> tuple[float, float]:
+        """Sand-sand ``(k_n, k_s)`` in N/m: the given values, else Eqs. 13-14
+        at ``r = R_A = R_B`` half the mean enlarged grain diameter."""
+        from dem_core import stiffness_from_modulus
+
+        d_mean = self.sand_cg * 0.5 * (SAND_D_M[0] + SAND_D_M[1])
+        kn, ks = stiffness_from_modulus(self.sand_modulus_Pa, 0.5 * d_mean, 0.5 * d_mean,
+                                        self.sand_stiffness_ratio)
+        kn = kn if self.sand_kn_N_m is None else float(self.sand_kn_N_m)
+        ks = (kn / self.sand_stiffness_ratio if self.sand_kn_N_m is not None else ks) \
+            if self.sand_ks_N_m is None else float(self.sand_ks_N_m)
+        return kn, ks
+
     def key(self) -> str:
-        """Digest of everything that shapes the settled bed (the cache key)."""
+        """Digest of everything that shapes the settled bed (the cache key);
+        the sand's settings do not shape a bed without sand."""
         d = dataclasses.asdict(self)
         for k in ("max_ratio", "porosity_range"):
             d.pop(k)
+        if self.sand_content == 0:
+            for k in [k for k in d if k.startswith("sand_") and k != "sand_content"]:
+                d.pop(k)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -246,6 +274,12 @@ def estimate(cfg: BedConfig) -> dict:
         i_min = cfg.density_kg_m3 * float(np.min(u.principal_inertia))
         dt = min(dt, 0.3 * math.sqrt(m / cfg.kn_N_m),
                  0.3 * math.sqrt(i_min / (cfg.ks_N_m * u.bounding_radius ** 2)))
+    if sand:
+        # the smallest grain on the sand's own spring (a sphere: I = 0.4 m r^2)
+        r = 0.5 * cfg.sand_cg * SAND_D_M[0]
+        m = cfg.sand_density_kg_m3 * 4.0 / 3.0 * math.pi * r ** 3
+        kn, ks = cfg.sand_stiffness()
+        dt = min(dt, 0.3 * math.sqrt(m / kn), 0.3 * math.sqrt(0.4 * m / ks))
     return {"stones": n, "spheres": n * cfg.balls + sand, "sand": sand,
             "volume_m3": cfg.volume_m3, "mean_stone_m3": v_mean, "dt_s": dt}
 
@@ -266,13 +300,14 @@ def _new_sim(cfg: BedConfig, top: float):
     law = dict(kn=cfg.kn_N_m, ks=cfg.ks_N_m, beta_n=cfg.beta_n, beta_s=cfg.beta_s)
     sim.set_contact(ballast, ballast, dc.ContactLaw(mu=cfg.deposit_mu, **law))
     sim.set_contact(ballast, mirror, dc.ContactLaw(mu=0.0, **law))
-    sk = dict(kn=cfg.sand_kn_N_m, ks=cfg.sand_ks_N_m, beta_n=cfg.beta_n, beta_s=cfg.beta_s)
+    kn_sand, ks_sand = cfg.sand_stiffness()
+    sk = dict(kn=kn_sand, ks=ks_sand, beta_n=cfg.beta_n, beta_s=cfg.beta_s)
     sim.set_contact(sand, sand, dc.ContactLaw(mu=cfg.sand_mu, **sk))
     sim.set_contact(sand, mirror, dc.ContactLaw(mu=0.0, **sk))
     # attribute inheritance: springs in series, the lower friction
     ser = lambda a, b: a * b / (a + b)          # noqa: E731
     sim.set_contact(ballast, sand, dc.ContactLaw(
-        kn=ser(cfg.kn_N_m, cfg.sand_kn_N_m), ks=ser(cfg.ks_N_m, cfg.sand_ks_N_m),
+        kn=ser(cfg.kn_N_m, kn_sand), ks=ser(cfg.ks_N_m, ks_sand),
         mu=min(cfg.mu, cfg.sand_mu), beta_n=cfg.beta_n, beta_s=cfg.beta_s))
     walls = [dc.PlaneWall((0, 0, 0), (0, 0, 1), material=ballast),          # base (frictional)
              dc.PlaneWall((x0, 0, 0), (1, 0, 0), material=mirror),
@@ -555,7 +590,8 @@ def check_bed(state: dict, cfg: BedConfig) -> None:
     r = state.get("unbalanced_ratio", math.inf)
     if not r <= cfg.max_ratio:
         raise InputError(f"bed is not settled: unbalanced-force ratio {r:.2e} > {cfg.max_ratio:.0e} "
-                         f"(settle longer: --settle-max)", key="bed")
+                         f"(run again: a cached bed settles on from where it stopped; or --settle-max)",
+                         key="bed")
     lo, hi = cfg.porosity_range
     n = state.get("porosity", math.nan)
     if not lo <= n <= hi:
@@ -585,6 +621,16 @@ def settled_bed(cfg: BedConfig, cache_dir=None, *, progress: bool = False):
         state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
         state["cached"] = True
         _say(progress, f"bed: reusing {path.name} ({state['particles']} particles)")
+        if not state.get("unbalanced_ratio", math.inf) <= cfg.max_ratio:
+            # settling is resumable: a cached bed that stopped above the guard
+            # goes on from where it stopped (velocities and contacts kept)
+            dt = float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+            ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "settling resumed")
+            state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
+            state["unbalanced_ratio"] = float(ratio)
+            state["settle_resumed"] = int(state.get("settle_resumed", 0)) + 1
+            save_checkpoint(sim, path, extra={"state": {k: v for k, v in state.items() if k != "cached"},
+                                              "config": dataclasses.asdict(cfg), "top_m": float(meta["extra"]["top_m"])})
         return sim, sleeper, state
     sim, sleeper, state = build_bed(cfg, progress=progress)
     if path is not None:
