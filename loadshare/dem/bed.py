@@ -474,6 +474,8 @@ def build_bed(cfg: BedConfig, *, progress: bool = False):
     _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "compacted")
     if cfg.sand_content > 0:
         fill_sand(sim, cfg, mats, dt, progress)
+        # the lightest grains on their own springs set the step from here on
+        dt = min(dt, 0.3 * sim.critical_timestep())
     sleeper = _lay_sleeper(sim, cfg, mats)
     ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "sleeper laid")
     state = bed_state(sim, cfg)
@@ -624,7 +626,7 @@ def settled_bed(cfg: BedConfig, cache_dir=None, *, progress: bool = False):
         if not state.get("unbalanced_ratio", math.inf) <= cfg.max_ratio:
             # settling is resumable: a cached bed that stopped above the guard
             # goes on from where it stopped (velocities and contacts kept)
-            dt = float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+            dt = min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
             ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "settling resumed")
             state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
             state["unbalanced_ratio"] = float(ratio)

@@ -43,8 +43,10 @@ from loadshare.dem.validation import lowpass
 
 
 def _load_dt(sim, state):
-    """The bed's time step (s): the one it was settled with."""
-    return float(state.get("dt_s") or 0.3 * sim.critical_timestep())
+    """The bed's time step (s): the one it was settled with, at most 0.3 of
+    the critical step of its lightest particle on its own spring (a sandy
+    bed's grains; a bed cached before that was kept reads its stones')."""
+    return min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
 
 
 def _drive(sim, sleeper, cfg: BedConfig, load_time_s, load_N, hold_last: bool):
