@@ -117,16 +117,18 @@ def test_unsettled_cached_bed_settles_on_where_it_stopped(tmp_path):
 
     numba.set_num_threads(1)
     short = dataclasses.replace(TINY, settle_max_s=0.02)
-    _, _, first = settled_bed(short, tmp_path)
-    assert first["unbalanced_ratio"] > 1e-4 and not first["cached"]
+    sim1, _, first = settled_bed(short, tmp_path)
+    # a fresh bed above the guard settles on once at once (0.005 s more)
+    assert first["unbalanced_ratio"] > 1e-4 and not first["cached"] and first["settle_resumed"] == 1
+    assert sim1.time > 0.02
     with pytest.raises(InputError, match="run again: a cached bed settles on"):
         check_bed(first, short)
     sim, _, again = settled_bed(short, tmp_path)
-    assert again["cached"] and again["settle_resumed"] == 1
-    # it went on from the saved state (0.005 s more each call), and saved where it got to
-    assert sim.time > 0.02
+    assert again["cached"] and again["settle_resumed"] == 2
+    # it went on from the saved state, and saved where it got to
+    assert sim.time > sim1.time
     sim3, _, third = settled_bed(short, tmp_path)
-    assert third["settle_resumed"] == (1 if again["unbalanced_ratio"] <= 1e-4 else 2)
+    assert third["settle_resumed"] == (2 if again["unbalanced_ratio"] <= 1e-4 else 3)
     assert sim3.time >= sim.time
 
 

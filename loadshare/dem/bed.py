@@ -609,11 +609,19 @@ def settled_bed(cfg: BedConfig, cache_dir=None, *, progress: bool = False):
     from dem_core.checkpoint import restore_checkpoint, save_checkpoint
 
     path = None if cache_dir is None else Path(cache_dir) / f"bed-{cfg.key()}.npz"
+
+    def save(top_m):
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_checkpoint(sim, path, extra={"state": {k: v for k, v in state.items() if k != "cached"},
+                                              "config": dataclasses.asdict(cfg), "top_m": top_m})
+
     if path is not None and path.is_file():
         from dem_core.checkpoint import load_checkpoint
 
         _, meta = load_checkpoint(path)
-        sim, mats = _new_sim(cfg, float(meta["extra"]["top_m"]))
+        top = float(meta["extra"]["top_m"])
+        sim, mats = _new_sim(cfg, top)
         # its place and motion come from the checkpoint
         sleeper = _lay_sleeper(sim, cfg, mats, bed_top=cfg.depth_m)
         restore_checkpoint(sim, path)
@@ -623,21 +631,19 @@ def settled_bed(cfg: BedConfig, cache_dir=None, *, progress: bool = False):
         state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
         state["cached"] = True
         _say(progress, f"bed: reusing {path.name} ({state['particles']} particles)")
-        if not state.get("unbalanced_ratio", math.inf) <= cfg.max_ratio:
-            # settling is resumable: a cached bed that stopped above the guard
-            # goes on from where it stopped (velocities and contacts kept)
-            dt = min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
-            ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "settling resumed")
-            state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
-            state["unbalanced_ratio"] = float(ratio)
-            state["settle_resumed"] = int(state.get("settle_resumed", 0)) + 1
-            save_checkpoint(sim, path, extra={"state": {k: v for k, v in state.items() if k != "cached"},
-                                              "config": dataclasses.asdict(cfg), "top_m": float(meta["extra"]["top_m"])})
-        return sim, sleeper, state
-    sim, sleeper, state = build_bed(cfg, progress=progress)
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        save_checkpoint(sim, path, extra={"state": state, "config": dataclasses.asdict(cfg),
-                                          "top_m": float(sim.hi[2])})
-    state["cached"] = False
+    else:
+        sim, sleeper, state = build_bed(cfg, progress=progress)
+        top = float(sim.hi[2])
+        state["cached"] = False
+        save(top)
+    if not state.get("unbalanced_ratio", math.inf) <= cfg.max_ratio:
+        # settling is resumable: a bed that stopped above the guard goes on from
+        # where it stopped (velocities and contacts kept), a quarter of the
+        # settling time per call, and is saved where it got to
+        dt = min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
+        ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "settling resumed")
+        state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
+        state["unbalanced_ratio"] = float(ratio)
+        state["settle_resumed"] = int(state.get("settle_resumed", 0)) + 1
+        save(top)
     return sim, sleeper, state
