@@ -165,5 +165,11 @@ def test_dem_validate_one_sleeper_and_passage(monkeypatch):
     assert tuple(df.columns) == TIDY_COLUMNS and (df.quantity == "displacement_rmse_mm").sum() == 1
     assert "simulated_sleeper_displacement_m" in v.to_xarray()
     assert json.loads(v.to_json())["passage"] == "P1"
+    # the accelerations are compared in the band the load's force fills, and the bed saw it
+    assert v.comparison["acceleration_band"]["upper_hz"] == seen["cfg"].accel_lowpass_hz
+    given = loadshare.dem.validate(_tiny_campaign(), "4", "P1", duration_s=0.6, band=150, keep_load_noise=True)
+    assert seen["cfg"].accel_lowpass_hz == 150.0 and given.comparison["acceleration_band"]["why"] == "given"
     with pytest.raises(InputError, match="unknown ballast bed setting"):
         loadshare.dem.validate(_tiny_campaign(), "4", "P1", grains=3)
+    with pytest.raises(InputError, match="band"):
+        loadshare.dem.validate(_tiny_campaign(), "4", "P1", band="wide")

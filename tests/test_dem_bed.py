@@ -174,6 +174,31 @@ def test_traffic_preload_shakes_the_bed_down(tiny):
     assert after < 0.5 * first
 
 
+def test_preloaded_bed_is_cached_per_load_history(tiny, tmp_path):
+    """The traffic is run once per bed, load history and pass count: a second
+    call restores the preloaded state exactly; another load preloads anew."""
+    import shutil
+
+    from loadshare.dem.loading import preloaded_bed
+
+    cache = tmp_path / "cache"
+    shutil.copytree(tiny[0], cache)
+    t = np.linspace(0.0, 0.06, 121)
+    load = 20e3 * np.exp(-((t - 0.03) / 0.01) ** 2)
+    sim1, sl1, first = preloaded_bed(TINY, cache, t, load, 2)
+    assert not first["cached"] and first["preload_cycles"] == 2 and first["unbalanced_ratio"] <= TINY.max_ratio
+    sim2, sl2, again = preloaded_bed(TINY, cache, t, load, 2)
+    assert again["cached"] and again["preload_settlement_m"] == first["preload_settlement_m"]
+    assert sim2.time == sim1.time
+    np.testing.assert_array_equal(sim2.positions, sim1.positions)
+    assert float(sl2.position[2]) == float(sl1.position[2])
+    _, _, other = preloaded_bed(TINY, cache, t, 1.5 * load, 2)
+    assert not other["cached"] and len(list(cache.glob("bed-*-traffic-*.npz"))) == 2
+    # no passes: the settled bed itself
+    _, _, plain = preloaded_bed(TINY, cache, t, load, 0)
+    assert "preload_cycles" not in plain
+
+
 def test_validate_command_bad_input(tmp_path, capsys):
     from loadshare.commands.cli import main
 
@@ -185,7 +210,7 @@ def test_validate_command_bad_input(tmp_path, capsys):
 
 
 def test_acceleration_band_from_the_load_and_its_quiet_record():
-    from loadshare.commands.dem_validate import acceleration_band, quiet_load
+    from loadshare.dem.load_history import acceleration_band, quiet_load
 
     rng = np.random.default_rng(4)
     fs = 2000.0
@@ -196,14 +221,17 @@ def test_acceleration_band_from_the_load_and_its_quiet_record():
     quiet = quiet_load(t, logged, [wheel])
     assert quiet.size == int(round(0.75 * fs))
     window = t >= 0.7
-    b = acceleration_band("auto", t, logged, window, quiet)
+    b = acceleration_band("auto", t, logged, window, quiet, sample_rate_hz=2000.0)
     # a dynamic force of up to 800 N at 200 Hz under the wheel stands above the 200 N noise
     assert 200.0 < b["upper_hz"] < 200.0 * 2 ** (1 / 3)
-    assert acceleration_band("350", t, logged, window, quiet) == {"upper_hz": 350.0, "why": "given"}
-    assert acceleration_band("auto", t, logged, window, quiet[:5])["upper_hz"] == 200.0
+    # histories sampled at 400 Hz cannot carry it: the band stops below their Nyquist frequency
+    assert acceleration_band("auto", t, logged, window, quiet, sample_rate_hz=400.0)["upper_hz"] <= 160.0
+    assert acceleration_band("350", t, logged, window, quiet, sample_rate_hz=2000.0) == {
+        "upper_hz": 350.0, "why": "given"}
+    assert acceleration_band("auto", t, logged, window, quiet[:5], sample_rate_hz=2000.0)["upper_hz"] == 200.0
     for bad in ("fast", "-5"):
         with pytest.raises(InputError, match="--band"):
-            acceleration_band(bad, t, logged, window, quiet)
+            acceleration_band(bad, t, logged, window, quiet, sample_rate_hz=2000.0, key="--band")
 
 
 def test_demo_says_which_bed_the_guard_refused(tmp_path, monkeypatch):

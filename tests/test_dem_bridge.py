@@ -254,6 +254,8 @@ def test_dem_command_end_to_end(tmp_path, capsys):
     assert c["n_wheels"] == 1 and c["acceleration_peaks_measured_g"][0] == pytest.approx(0.7, rel=0.05)
     res = xr.open_dataset(out / "dem_result.nc")
     assert res["sleeper_displacement_m"].max() > 0 and res.attrs["passage"] == "P1"
+    # the accelerations were low-passed at the band the load's force fills, and it is said
+    assert c["acceleration_band"]["upper_hz"] == pytest.approx(res["ballast_acceleration_m_s2"].attrs["lowpass_hz"])
     res.close()
     assert (out / "dem_comparison.png").stat().st_size > 1000
     assert (out / "vtk" / "ballast_bed_particles.pvd").exists()

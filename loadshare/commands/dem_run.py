@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from loadshare.commands.dem_validate import add_load_arguments
 from loadshare.errors import InputError
 
 
@@ -34,6 +35,7 @@ def add_arguments(parser) -> None:
                              "before the load first rises)")
     parser.add_argument("--depth", type=float, default=None,
                         help="accelerometer depth below the sleeper (m; default: sensors.csv)")
+    add_load_arguments(parser)
     parser.add_argument("--bed-depth", type=float, default=0.35, help="depth of the ballast bed under the sleeper in m (default 0.35)")
     parser.add_argument("--grain", type=float, default=0.045, help="mean ballast grain diameter in m (default 0.045)")
     parser.add_argument("--box", type=float, default=0.30, help="plan size (length and width) of the simulated slice of bed in m (default 0.30)")
@@ -53,7 +55,7 @@ def run(args) -> int:
     import data_schema
 
     from loadshare.commands._output import StepProgress
-    from loadshare.dem.load_history import passage_histories
+    from loadshare.dem.load_history import passage_histories, prepared_load
     from loadshare.dem.sphere_slice import BallastBedConfig, simulate_ballast_bed
     from loadshare.dem.validation import compare, format_comparison
 
@@ -82,10 +84,13 @@ def run(args) -> int:
     depth = args.depth
     if depth is None:
         depth = h["accelerometer_depth_m"] if math.isfinite(h["accelerometer_depth_m"]) else 0.15
+    drive, band = prepared_load(h, m, band=args.band, keep_noise=args.keep_load_noise,
+                                sample_rate_hz=BallastBedConfig.sample_rate_hz, key="--band")
     cfg = BallastBedConfig(box_x_m=args.box, box_y_m=args.box, bed_depth_m=args.bed_depth,
                            grain_diameter_m=args.grain, accelerometer_depth_m=depth,
                            max_duration_s=args.duration, seed=args.seed, threads=args.threads,
                            settle_max_s=args.settle_max, mu_rolling=args.rolling,
+                           accel_lowpass_hz=band["upper_hz"],
                            vtk_dir=None if args.no_vtk else str(out / "vtk"),
                            progress=False if args.quiet else StepProgress("DEM"))
     from dem_core.output import ContactSnapshots
@@ -97,7 +102,7 @@ def run(args) -> int:
     # the bed at the load start with its set-up, for another engine (dem export-liggghts)
     scenario = ScenarioRecorder(out / "dem_scenario.npz", float(t[m][-1] - t[m][0]))
     try:
-        sim = simulate_ballast_bed(t[m], p[m], cfg, snapshots=Hooks(snaps, scenario))
+        sim = simulate_ballast_bed(t[m], drive, cfg, snapshots=Hooks(snaps, scenario))
     finally:
         if cfg.progress:
             cfg.progress.close()
@@ -108,6 +113,7 @@ def run(args) -> int:
     meas = meas.sel(time=slice(0.0, float(sim["time"].values[-1])))
     c = compare(meas, sim, wheel_times_s=wt - t0)
     c["channels"] = h["channels"]
+    c["acceleration_band"] = band
     c["passage"] = str(args.passage)
     c["sleeper"] = str(args.sleeper)
     c["energy_closure"] = float(sim.attrs["energy_closure"])

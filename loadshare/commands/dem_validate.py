@@ -31,6 +31,16 @@ from loadshare.errors import InputError
 RATE_SPHERE_STEPS_S = 3.4e6
 
 
+def add_load_arguments(p) -> None:
+    """The options of how the measured load drives the DEM (also ``dem run``'s)."""
+    p.add_argument("--keep-load-noise", action="store_true",
+                   help="drive the DEM with the load record as logged, its sensor noise included "
+                        "(default: the noise power taken out against the record before the first wheel)")
+    p.add_argument("--band", default="auto",
+                   help="upper frequency (Hz) of the acceleration comparison; default 'auto': the "
+                        "band in which the rail-seat load carries force above its noise")
+
+
 def add_arguments(p) -> None:
     p.add_argument("campaign", help="canonical campaign netCDF (from loadshare ingest)")
     p.add_argument("--sleeper", default=None, help="sleeper label (default: the first with a "
@@ -43,12 +53,7 @@ def add_arguments(p) -> None:
                    help="simulated seconds of each passage (default 0.6: the first bogie's wheels at "
                         "45 km/h; the first wheel calibrates the subgrade, the others validate)")
     p.add_argument("--depth", type=float, default=None, help="accelerometer depth (m; default sensors)")
-    p.add_argument("--keep-load-noise", action="store_true",
-                   help="drive the DEM with the load record as logged, its sensor noise included "
-                        "(default: the noise power taken out against the record before the first wheel)")
-    p.add_argument("--band", default="auto",
-                   help="upper frequency (Hz) of the acceleration comparison; default 'auto': the "
-                        "band in which the rail-seat load carries force above its noise")
+    add_load_arguments(p)
     p.add_argument("--bed", choices=("clean", "sandy"), default="clean",
                    help="starting bed (sandy: voids filled as Section 4.1)")
     p.add_argument("--region", choices=("rail-seat", "half-section"), default="rail-seat",
@@ -134,40 +139,6 @@ def loaded_passages(tree, sleeper, limit) -> list[str]:
     return [p for p in ids if peaks.get(p, 0) > 0.2 * top][:max(1, limit)]
 
 
-def quiet_load(t, load, wheel_times, *, before_s: float = 0.25):
-    """The rail-seat load record with no wheel near: the samples more than
-    ``before_s`` before the first wheel (a wheel loads a sleeper from about
-    1.5 m away, 0.12 s at 45 km/h).  Its spread is the load cell's noise."""
-    wt = np.asarray(wheel_times, float)
-    first = float(wt[0]) if wt.size else float(t[0])
-    return np.asarray(load, float)[np.asarray(t, float) < first - before_s]
-
-
-def acceleration_band(text, t, load, window, quiet, *, fallback_hz: float = 200.0) -> dict:
-    """The upper frequency (Hz) of the acceleration comparison for one passage:
-    ``text`` a number, or "auto" for :func:`load_history.signal_band_hz` of the
-    load in ``window`` against its ``quiet`` record (:func:`quiet_load`).
-    With no quiet record, or no band above the noise, ``fallback_hz``.
-    Returns ``{"upper_hz", "why", ...}``."""
-    from loadshare.dem.load_history import signal_band_hz
-
-    if str(text).strip().lower() != "auto":
-        try:
-            hz = float(text)
-        except ValueError:
-            raise InputError(f"must be a frequency in Hz or 'auto', got {text!r}", key="--band") from None
-        if not hz > 0:
-            raise InputError(f"must be positive, got {text!r}", key="--band")
-        return {"upper_hz": hz, "why": "given"}
-    # the DEM's histories are sampled at 2 kHz (run_load's default)
-    b = signal_band_hz(t[window], load[window], quiet, cap_hz=0.4 * 2000.0)
-    if b["upper_hz"] is None:
-        return dict(b, upper_hz=fallback_hz,
-                    why=f"the load's noise could not be measured ({quiet.size} quiet samples); default")
-    return dict(b, why=f"the load's signal is above twice its noise up to there; "
-                       f"{quiet.size} quiet samples before the first wheel")
-
-
 def estimate_seconds(cfg, duration_s) -> tuple[int, float]:
     """Particles and a rough wall time (s): settling (at most ``settle_max_s``)
     plus the load run, at :data:`RATE_SPHERE_STEPS_S`."""
@@ -183,10 +154,9 @@ def run(args) -> int:
 
     import data_schema
 
-    from loadshare.dem import bed as bedmod
     from loadshare.dem.dem_loop import run_dem_loop
-    from loadshare.dem.load_history import passage_histories, without_noise
-    from loadshare.dem.loading import run_load, traffic_preload
+    from loadshare.dem.load_history import passage_histories, prepared_load
+    from loadshare.dem.loading import SAMPLE_RATE_HZ, preloaded_bed, run_load
     from loadshare.dem.validation import overlay_figure
 
     path = Path(args.campaign)
@@ -228,17 +198,14 @@ def run(args) -> int:
         if len(wheels) == 0:
             raise InputError(f"passage {pid}: no wheel within {args.duration} s", key="--duration")
 
-        quiet = quiet_load(t, p, h["wheel_times_s"])
-        band = acceleration_band(args.band, t, p, m, quiet)
+        drive, band = prepared_load(h, m, band=args.band, keep_noise=args.keep_load_noise,
+                                    sample_rate_hz=SAMPLE_RATE_HZ, key="--band")
         _say(args, f"passage {pid}: acceleration compared below {band['upper_hz']:.0f} Hz ({band['why']})")
-        drive = p[m] if args.keep_load_noise else without_noise(t[m], p[m], quiet)
 
         def load_on(c, preload=0):
-            sim, sl, st = bedmod.settled_bed(c, cache, progress=not args.quiet)
-            if preload:
-                st = traffic_preload(sim, sl, st, c, t[m], drive, preload, progress=not args.quiet)
-            return run_load(sim, sl, st, c, t[m], drive, depth_m=depth, lowpass_hz=band["upper_hz"],
-                            progress=not args.quiet), st
+            sim, sl, st = preloaded_bed(c, cache, t[m], drive, preload, progress=not args.quiet)
+            return run_load(sim, sl, st, c, t[m], drive, depth_m=depth, sample_rate_hz=SAMPLE_RATE_HZ,
+                            lowpass_hz=band["upper_hz"], progress=not args.quiet), st
 
         run0, state = load_on(cfg)
 

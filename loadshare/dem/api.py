@@ -54,17 +54,23 @@ class DemValidation(ResultMixin):
 
 
 def validate(campaign, sleeper: str, passage: str, *, side: str | None = None, duration_s: float = 0.3,
-             start_s: float | None = None, **bed: Any) -> DemValidation:
+             start_s: float | None = None, band="auto", keep_load_noise: bool = False,
+             **bed: Any) -> DemValidation:
     """Drive a ballast bed with the measured rail-seat load of ``sleeper`` during ``passage``.
 
     The simulated window is ``duration_s`` [s] from ``start_s`` (seconds
     into the passage; default 0.1 s before the load first exceeds a tenth
-    of its peak).  ``bed``: fields of
+    of its peak).  The load drives the bed with its noise power taken out
+    (as logged with ``keep_load_noise``), and the accelerations are
+    compared below ``band`` [Hz], by default the band in which the load
+    carries force above its noise
+    (:func:`~loadshare.dem.load_history.prepared_load`; the comparison's
+    ``acceleration_band``).  ``bed``: fields of
     :class:`~loadshare.dem.sphere_slice.BallastBedConfig` (grain size, contact
     stiffness, ...; SI units).
     """
     from loadshare.api import opened
-    from loadshare.dem.load_history import passage_histories
+    from loadshare.dem.load_history import passage_histories, prepared_load
     from loadshare.dem.sphere_slice import BallastBedConfig, simulate_ballast_bed
     from loadshare.dem.validation import compare
 
@@ -86,10 +92,14 @@ def validate(campaign, sleeper: str, passage: str, *, side: str | None = None, d
         bed.setdefault("accelerometer_depth_m", float(h["accelerometer_depth_m"]))
     bed.setdefault("max_duration_s", duration_s)
     bed.setdefault("progress", False)
-    sim = simulate_ballast_bed(t[m], p[m], BallastBedConfig(**bed))
+    drive, b = prepared_load(h, m, band=band, keep_noise=keep_load_noise,
+                             sample_rate_hz=bed.get("sample_rate_hz", BallastBedConfig.sample_rate_hz))
+    bed.setdefault("accel_lowpass_hz", b["upper_hz"])
+    sim = simulate_ballast_bed(t[m], drive, BallastBedConfig(**bed))
     t0 = float(t[m][0])
     meas = h["measured"].assign_coords(time=h["measured"]["time"].values - t0)
     meas = meas.sel(time=slice(0.0, float(sim["time"].values[-1])))
     comp = compare(meas, sim, wheel_times_s=np.asarray(h["wheel_times_s"], float) - t0)
     comp["channels"] = h["channels"]
+    comp["acceleration_band"] = b
     return DemValidation(str(passage), str(sleeper), comp, sim, meas)

@@ -85,6 +85,8 @@ from loadshare.errors import InputError
 
 G = 9.81  # m/s^2
 SAND_D_M = (0.2e-3, 0.8e-3)     # paper's sand, diameters (m)
+#: PFC local damping while the bed deposits, settles and rests (none while loaded)
+LOCAL_DAMPING = 0.7
 RAIL_SEAT_X_M = 0.75            # rail seat from the track centre (1435 mm gauge + head)
 
 
@@ -293,7 +295,7 @@ def _new_sim(cfg: BedConfig, top: float):
 
     x0, x1 = cfg.x_range
     sim = dc.Simulation((x0, 0.0, 0.0), (x1, cfg.length_y_m, top), gravity=(0.0, 0.0, -G),
-                        seed=cfg.seed, local_damping=0.7)
+                        seed=cfg.seed, local_damping=LOCAL_DAMPING)
     ballast = sim.add_material("ballast", cfg.density_kg_m3)
     mirror = sim.add_material("mirror", cfg.density_kg_m3)
     sand = sim.add_material("sand", cfg.sand_density_kg_m3)
@@ -637,13 +639,23 @@ def settled_bed(cfg: BedConfig, cache_dir=None, *, progress: bool = False):
         state["cached"] = False
         save(top)
     if not state.get("unbalanced_ratio", math.inf) <= cfg.max_ratio:
-        # settling is resumable: a bed that stopped above the guard goes on from
-        # where it stopped (velocities and contacts kept), a quarter of the
-        # settling time per call, and is saved where it got to
-        dt = min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
-        ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "settling resumed")
-        state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
-        state["unbalanced_ratio"] = float(ratio)
-        state["settle_resumed"] = int(state.get("settle_resumed", 0)) + 1
+        state = settle_on(sim, cfg, state, progress=progress)
         save(top)
     return sim, sleeper, state
+
+
+def settle_on(sim, cfg: BedConfig, state: dict, *, progress: bool = False) -> dict:
+    """Settling is resumable: a bed that stopped above the guard goes on from
+    where it stopped (velocities and contacts kept, local damping on) for a
+    quarter of ``cfg.settle_max_s``.  Returns the new state, with
+    ``settle_resumed`` counting the resumptions; the caller saves it."""
+    dt = min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
+    damping = sim.local_damping
+    sim.local_damping = damping if damping > 0 else LOCAL_DAMPING
+    ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "settling resumed")
+    sim.local_damping = damping
+    state = dict(state)
+    state.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
+    state["unbalanced_ratio"] = float(ratio)
+    state["settle_resumed"] = int(state.get("settle_resumed", 0)) + 1
+    return state

@@ -147,6 +147,56 @@ def without_noise(t, load, quiet_load, *, keep_below_hz: float = 20.0):
     return slow + np.fft.irfft(np.fft.rfft(fast) * gain, n=load.size)
 
 
+def quiet_load(t, load, wheel_times, *, before_s: float = 0.25):
+    """The rail-seat load record with no wheel near: the samples more than
+    ``before_s`` before the first wheel (a wheel loads a sleeper from about
+    1.5 m away, 0.12 s at 45 km/h).  Its spread is the load cell's noise."""
+    wt = np.asarray(wheel_times, float)
+    first = float(wt[0]) if wt.size else float(t[0])
+    return np.asarray(load, float)[np.asarray(t, float) < first - before_s]
+
+
+def acceleration_band(text, t, load, window, quiet, *, sample_rate_hz: float, fallback_hz: float = 200.0,
+                      key: str = "band") -> dict:
+    """The upper frequency (Hz) of the acceleration comparison for one passage:
+    ``text`` a number, or "auto" for :func:`signal_band_hz` of the load in
+    ``window`` against its ``quiet`` record (:func:`quiet_load`), at most
+    0.8 of the Nyquist frequency of the DEM's histories, sampled at
+    ``sample_rate_hz``.  With no quiet record, or no band above the noise,
+    ``fallback_hz``.  Returns ``{"upper_hz", "why", ...}``; a bad ``text``
+    is an InputError on ``key``."""
+    if str(text).strip().lower() != "auto":
+        try:
+            hz = float(text)
+        except ValueError:
+            raise InputError(f"must be a frequency in Hz or 'auto', got {text!r}", key=key) from None
+        if not hz > 0:
+            raise InputError(f"must be positive, got {text!r}", key=key)
+        return {"upper_hz": hz, "why": "given"}
+    b = signal_band_hz(t[window], load[window], quiet, cap_hz=0.4 * sample_rate_hz)
+    if b["upper_hz"] is None:
+        return dict(b, upper_hz=fallback_hz,
+                    why=f"the load's noise could not be measured ({quiet.size} quiet samples); default")
+    return dict(b, why=f"the load's signal is above twice its noise up to there; "
+                       f"{quiet.size} quiet samples before the first wheel")
+
+
+def prepared_load(histories: dict, window, *, band="auto", keep_noise: bool = False,
+                  sample_rate_hz: float, key: str = "band"):
+    """The force history that drives the DEM, and the band of the comparison.
+
+    ``histories`` from :func:`passage_histories`, ``window`` a mask of its
+    load samples.  Returns ``(load_N, band)``: the load in the window with
+    its noise power taken out (:func:`without_noise` against
+    :func:`quiet_load`; as logged with ``keep_noise``), and
+    :func:`acceleration_band` of ``band``."""
+    t, p = histories["load_time_s"], histories["load_N"]
+    quiet = quiet_load(t, p, histories["wheel_times_s"])
+    b = acceleration_band(band, t, p, window, quiet, sample_rate_hz=sample_rate_hz, key=key)
+    drive = np.asarray(p[window], float) if keep_noise else without_noise(t[window], p[window], quiet)
+    return drive, b
+
+
 # ------------------------------------------------------------ campaign side
 
 def _pick_channel(sensors, quantity, sleeper, side=None, want_depth=False):

@@ -42,6 +42,10 @@ from loadshare.dem.load_history import check_history
 from loadshare.dem.validation import lowpass
 
 
+#: sampling rate (Hz) of the load step's histories
+SAMPLE_RATE_HZ = 2000.0
+
+
 def _load_dt(sim, state):
     """The bed's time step (s): the one it was settled with, at most 0.3 of
     the critical step of its lightest particle on its own spring (a sandy
@@ -65,7 +69,7 @@ def _drive(sim, sleeper, cfg: BedConfig, load_time_s, load_N, hold_last: bool):
 
 
 def run_load(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, *,
-             depth_m: float = 0.12, sample_rate_hz: float = 2000.0,
+             depth_m: float = 0.12, sample_rate_hz: float = SAMPLE_RATE_HZ,
              lowpass_hz: float | None = 200.0, progress: bool = False) -> xr.Dataset:
     """Drive the sleeper of a settled bed by ``load_N`` (N) at ``load_time_s`` (s).
 
@@ -138,15 +142,22 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
                     progress: bool = False) -> dict:
     """The traffic a bed has carried before the campaign: ``cycles`` passes of
     the same rail-seat load history (N, at ``load_time_s``) on the sleeper,
-    each followed by settling to ``cfg.settle_ratio`` with local damping, as
-    the bed rests between trains.  A deposited bed is looser than one that
-    has carried traffic: its first loads rearrange the stones for good
-    (plastic settlement), which the measured passage, on a bed that has
-    carried years of traffic, does not show.  Returns the new state
+    each followed by a rest with local damping, as the bed rests between
+    trains.  A deposited bed is looser than one that has carried traffic:
+    its first loads rearrange the stones for good (plastic settlement),
+    which the measured passage, on a bed that has carried years of traffic,
+    does not show.
+
+    The rests between passes end at ten times ``cfg.settle_ratio`` (the
+    stones at rest again; sand still percolating through the voids may keep
+    the ratio above the guard's for seconds, and the next pass shakes it
+    anyway), at most 5 % of ``cfg.settle_max_s`` each; the last rest
+    settles to ``cfg.settle_ratio``, at most a quarter of it (the load step's
+    guard, :func:`bed.check_bed`, then decides).  Returns the new state
     (:func:`bed.bed_state`, with the unbalanced ratio after the last rest
     and ``preload_cycles``, ``preload_settlement_m``: the sleeper's lasting
     settlement over the cycles, downward positive)."""
-    from loadshare.dem.bed import bed_state
+    from loadshare.dem.bed import LOCAL_DAMPING, bed_state
 
     check_bed(state, cfg)
     dt = _load_dt(sim, state)
@@ -154,16 +165,19 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
     damping = sim.local_damping
     ratio = math.inf
     for k in range(int(cycles)):
+        wall = _time.perf_counter()
         t_load, _ = _drive(sim, sleeper, cfg, load_time_s, load_N, hold_last=False)
         sim.local_damping = 0.0
         sim.run(steps=int(math.ceil(float(t_load[-1]) / dt)), dt=dt)
         sleeper.load["fn"] = lambda t: np.zeros(np.shape(t))
-        sim.local_damping = damping if damping > 0 else 0.7
-        ratio = sim.run_to_equilibrium(ratio=cfg.settle_ratio, max_steps=int(0.25 * cfg.settle_max_s / dt),
+        sim.local_damping = damping if damping > 0 else LOCAL_DAMPING
+        last = k == int(cycles) - 1
+        target, limit = (cfg.settle_ratio, 0.25) if last else (10.0 * cfg.settle_ratio, 0.05)
+        ratio = sim.run_to_equilibrium(ratio=target, max_steps=int(limit * cfg.settle_max_s / dt),
                                        check_every=500, dt=dt)
         if progress:
             print(f"  preload {k + 1}/{cycles}: settlement {1e3 * (z_start - float(sleeper.position[2])):.3f} mm, "
-                  f"unbalanced ratio {ratio:.1e}", flush=True)
+                  f"unbalanced ratio {ratio:.1e} ({_time.perf_counter() - wall:.0f} s)", flush=True)
     sim.local_damping = damping
     new = dict(state)
     new.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
@@ -171,6 +185,50 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
     new["preload_cycles"] = int(cycles)
     new["preload_settlement_m"] = z_start - float(sleeper.position[2])
     return new
+
+
+def preloaded_bed(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *, progress: bool = False):
+    """A settled bed (:func:`bed.settled_bed`) after :func:`traffic_preload`,
+    the preloaded state cached beside the bed, keyed by the bed, the load
+    history and ``cycles``: a second validation of the same passage starts
+    from it, and a preloaded bed whose last rest stopped above the guard
+    settles on from where it stopped (:func:`bed.settle_on`), as a settled
+    bed does.  ``cycles`` 0 gives the settled bed.  Returns ``(sim,
+    sleeper, state)``."""
+    import hashlib
+    from pathlib import Path
+
+    from dem_core.checkpoint import load_checkpoint, restore_checkpoint, save_checkpoint
+    from loadshare.dem.bed import settle_on, settled_bed
+
+    sim, sleeper, state = settled_bed(cfg, cache_dir, progress=progress)
+    if not int(cycles):
+        return sim, sleeper, state
+    h = hashlib.sha256(f"{cfg.key()} {int(cycles)}".encode())
+    h.update(np.ascontiguousarray(load_time_s, float).tobytes())
+    h.update(np.ascontiguousarray(load_N, float).tobytes())
+    path = None if cache_dir is None else Path(cache_dir) / f"bed-{cfg.key()}-traffic-{h.hexdigest()[:16]}.npz"
+
+    def save():
+        if path is not None:
+            save_checkpoint(sim, path, extra={"state": {k: v for k, v in state.items() if k != "cached"}})
+
+    if path is not None and path.is_file():
+        restore_checkpoint(sim, path)
+        state = dict(load_checkpoint(path)[1]["extra"]["state"], cached=True)
+        if progress:
+            print(f"  preload: reusing {path.name} ({state['preload_cycles']} passes, "
+                  f"settlement {1e3 * state['preload_settlement_m']:.3f} mm)", flush=True)
+    else:
+        state = dict(traffic_preload(sim, sleeper, state, cfg, load_time_s, load_N, cycles, progress=progress),
+                     cached=False)
+        save()
+    if not state["unbalanced_ratio"] <= cfg.max_ratio:
+        z = float(sleeper.position[2])
+        state = settle_on(sim, cfg, state, progress=progress)
+        state["preload_settlement_m"] += z - float(sleeper.position[2])
+        save()
+    return sim, sleeper, state
 
 
 def with_subgrade(ds: xr.Dataset, k_s: float, c_s: float = 0.0) -> xr.Dataset:
