@@ -9,10 +9,11 @@ floor [mm].  Run::
 Every campaign goes the way of field data: generated, written in the field
 format to a temporary folder, ingested, its passages found from the logs
 (axle times and loads estimated, never the generator's), then the loop.
-Half of the effects take a form the loop's library does not have (a
-one-sided void, stiffening with an exponent other than 2, a sinusoidal
-stiffness profile, a random-walk drift, wheel-flat impacts); six controls
-over seeds cover clean and sandy track.
+Some effects take a form the loop's library does not have, or did not
+when the case was written (a one-sided void, stiffening with an exponent
+other than 2, a random-walk drift, wheel-flat impacts, a step in the
+support's stiffness along the track); six controls over seeds cover clean
+and sandy track.
 """
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ CAMPAIGNS = [
     ("one-sided void (out of form)", "clean",
      [{"effect": "voided_sleeper", "sleeper": "5", "gap_mm": 0.3, "side": "L"}], 7),
     ("soft sleeper", "clean", [{"effect": "support_stiffness", "sleeper": "2", "factor": 0.5}], 8),
-    ("sinusoidal stiffness (out of form)", "clean",
+    ("sinusoidal stiffness", "clean",
      [{"effect": "support_stiffness", "profile": "sinusoidal", "amplitude": 0.35, "wavelength_m": 3.0}], 9),
     ("stiffening ballast, n = 2", "sandy", [{"effect": "nonlinear_support", "w_ref_mm": 0.3, "n": 2}], 10),
     ("stiffening ballast, n = 3 (out of form)", "sandy", [{"effect": "nonlinear_support", "w_ref_mm": 0.25, "n": 3}],
@@ -50,6 +51,10 @@ CAMPAIGNS = [
     ("clock offset + drift", "clean",
      [{"effect": "time_offset", "module": "modB", "offset_ms": -3.0},
       {"effect": "transducer_drift", "channel": "CDC6", "rate_mm_per_h": -1.5}], 19),
+    ("stiffness gradient", "clean",
+     [{"effect": "support_stiffness", "profile": "linear", "gradient_per_m": 0.06}], 20),
+    ("stiffness step (out of form)", "clean",
+     [{"effect": "support_stiffness", "factors": {str(k): 0.7 for k in range(5, 21)}}], 21),
 ]
 
 

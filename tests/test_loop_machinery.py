@@ -230,3 +230,52 @@ def test_cross_validation_folds_never_see_their_held_out_passages():
     assert np.array_equal(a, b)
     assert np.array_equal(pa, pb)
     assert pa[-1] == pytest.approx(0.08, abs=0.01)
+
+
+def test_ballast_stiffness_in_series_with_the_pad():
+    """The support of a rail seat is its pad and the ballast in series: a
+    ballast factor changes ``k`` by less than itself, by nothing at 1, by
+    itself with a rigid pad."""
+    from loadshare.loop.effects import series_log_ratio
+
+    k0, kp = 6e7, 4e8
+    kb0 = 1.0 / (1.0 / k0 - 1.0 / kp)
+    f = np.array([0.5, 1.0, 1.3])
+    want = np.log(1.0 / (1.0 / kp + 1.0 / (f * kb0)) / k0)
+    np.testing.assert_allclose(series_log_ratio(f, k0, kp), want, rtol=1e-12)
+    assert series_log_ratio(1.0, k0, kp) == pytest.approx(0.0, abs=1e-15)
+    assert np.all(np.abs(series_log_ratio(f, k0, kp)) < np.abs(np.log(f)) + 1e-15)
+    np.testing.assert_allclose(series_log_ratio(f, k0, 1e6 * k0), np.log(f), atol=1e-5)
+    # a pad no stiffer than the whole support: the factor acts on the support
+    np.testing.assert_allclose(series_log_ratio(f, k0, 0.5 * k0), np.log(f))
+
+
+def test_stiffness_wave_is_recovered_from_its_own_form():
+    """A ballast stiffness wave planted through the model is fitted back from
+    a start a quarter-wave off: wavelength, amplitude and phase, and the
+    report's phase is the one of ``1 + A sin(2 pi x / L + phi)``."""
+    from loadshare.loop.baseline import fit_theta
+    from loadshare.loop.effects import StiffnessWave
+
+    data = campaign(n_passages=1)
+    m = LoopModel(data)
+    w = StiffnessWave(m)
+    lo, hi = w.bounds()
+    s = data.spacing_m
+    assert hi[2] == pytest.approx(1.0 / (2 * s)) and lo[2] == pytest.approx(1.0 / (2 * (3.6 + s)))
+    A, L, phi = 0.3, 3.3, 0.8
+    p = [A * np.cos(phi), A * np.sin(phi), 1.0 / L]
+    fb = w.ballast_factor(p, m)
+    np.testing.assert_allclose(fb, 1.0 + A * np.sin(2 * np.pi * m.x_model / L + phi))
+    rep = w.report(p, m)
+    assert rep["amplitude"] == pytest.approx(A) and rep["phase_rad_at_x0"] == pytest.approx(phi)
+    assert rep["wavelength_sleepers"] == pytest.approx(L / s)
+    data = campaign([w], p, n_passages=2, seed=3)
+    m = LoopModel(data)
+    th0 = np.r_[np.log(K0), np.log(KPAD), C0, 0.0, 0.0, 1.0 / 4.0]
+    f = fit_theta(m, [w], th0, [0, 1, 3, 4, 5], max_nfev=60)
+    rep = w.report(f.theta[3:], m)
+    assert rep["wavelength_m"] == pytest.approx(L, rel=0.01)
+    assert rep["amplitude"] == pytest.approx(A, abs=0.01)
+    assert rep["phase_rad_at_x0"] == pytest.approx(phi, abs=0.03)
+    assert f.rmse < 1.2 * NOISE

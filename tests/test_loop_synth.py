@@ -120,21 +120,51 @@ def test_one_sided_void_is_named_on_its_side(tmp_path):
 
 
 def test_a_stiffness_wave_beyond_the_instrumented_sleepers(tmp_path):
-    """A sinusoidal support (a form outside the library) runs on past both ends of the
-    instrumented zone: the per-sleeper profile with the unmeasured neighbour beyond
-    each end takes it (the end sleepers' deflection depends on their neighbours'
-    support; without them the corrected ratios were 6.3 pp off and 8.4 x the noise
-    floor was left)."""
+    """A sinusoidal ballast stiffness runs on past both ends of the instrumented
+    zone: the wave takes it, with its wavelength, amplitude and phase, and the
+    unmeasured sleepers' support with it (the per-sleeper profile with one
+    neighbour beyond each end left 4.1 x the noise floor on the six-passage
+    campaign of benchmarks/loop_table.py, the wave 1.5 x)."""
     res = campaign("clean", [{"effect": "support_stiffness", "profile": "sinusoidal", "amplitude": 0.35,
-                              "wavelength_m": 3.0}], 9, n_passages=3, n_wagons=1)
+                              "wavelength_m": 3.0, "phase_deg": 30.0}], 9, n_passages=3, n_wagons=1)
     r, j = loop(res, tmp_path)
-    assert [a["effect"] for a in j["accepted"]][:1] == ["support_stiffness"]
-    assert j["accepted"][0]["where"] == {"profile": "per_sleeper+1"}
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [("support_stiffness", {"profile": "wave"})]
+    p = j["accepted"][0]["params"]
+    assert p["wavelength_m"] == pytest.approx(3.0, rel=0.02)
+    assert p["amplitude"] == pytest.approx(0.35, abs=0.03)
+    assert p["phase_rad_at_x0"] == pytest.approx(np.deg2rad(30.0), abs=0.1)
     errs = [np.max(np.abs(np.array(sh["corrected_pct"])
                           - np.array(res.truth["single_axle"]["by_sleeper"][lab]["eq2_pct"])))
             for lab, sh in j["sharing"]["single_axle"]["by_sleeper"].items()]
-    assert max(errs) < 4.5
-    assert j["rmse_after_mm"] < 6.0 * j["noise_floor_mm"]
+    # measured 0.03 pp and 1.65 x (the per-sleeper profile: up to 4.5 pp and 6 x)
+    assert max(errs) < 0.5
+    assert j["rmse_after_effects_mm"] < 2.5 * j["noise_floor_mm"]
+
+
+def test_a_stiffness_gradient_is_one_effect(tmp_path):
+    """A ballast stiffness rising steadily along the track (6 % per metre) is
+    the gradient, one parameter, and nothing else."""
+    res = campaign("sandy", [{"effect": "support_stiffness", "profile": "linear", "gradient_per_m": -0.06}], 27,
+                   n_passages=3, n_wagons=1)
+    r, j = loop(res, tmp_path)
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [("support_stiffness", {})]
+    assert j["accepted"][0]["params"]["ballast_gradient_per_m"] == pytest.approx(-0.06, abs=0.005)
+    assert j["rmse_after_effects_mm"] < 1.5 * j["noise_floor_mm"]
+
+
+def test_a_stiffness_step_is_placed_between_its_sleepers(tmp_path):
+    """The ballast 1.5 times stiffer from sleeper 3 on (a transition, here
+    planted sleeper by sleeper and not as the library's smooth step): the
+    step lies between sleepers 2 and 3 with the ratio of the two sides."""
+    res = campaign("clean", [{"effect": "support_stiffness", "factors": {str(k): 1.5 for k in range(3, 21)}}], 28,
+                   n_passages=3, n_wagons=1)
+    r, j = loop(res, tmp_path)
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [("support_stiffness", {"profile": "step"})]
+    p = j["accepted"][0]["params"]
+    # sleepers are numbered towards -x: sleepers 1-2 lie beyond the step
+    assert -1.2 < p["x_step_m"] < -0.6
+    assert p["ballast_ratio_beyond_step"] == pytest.approx(1 / 1.5, rel=0.05)
+    assert j["rmse_after_effects_mm"] < 2.0 * j["noise_floor_mm"]
 
 
 def test_wheel_flat_is_located_not_explained(tmp_path):

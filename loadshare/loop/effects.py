@@ -21,11 +21,17 @@ voided_sleeper(sleeper, L|R) the gap under one half only: the rigid sleeper
                              rails through their symmetric and antisymmetric
                              modes (see :class:`HalfVoid`).
 support_stiffness(sleeper)   k_s = f k0 at one sleeper (``f`` stiffness ratio).
-support_stiffness({})        k(x) = k0 exp(gamma (x - x_c)): stiffness that
-                             changes along the track (``gamma`` [1/m]).
+support_stiffness({})        k_b(x) = k_b0 (1 + g (x - x_c)): the ballast's
+                             stiffness (below the pad) changing along the
+                             track (``g`` [1/m]).
 support_stiffness(profile)   k(x) = k0 exp(sum a_i phi_i(x)): a smooth profile
                              (Legendre P_1..P_3 over the zone) or a factor
                              at every instrumented sleeper at once.
+support_stiffness(wave)      k_b(x) = k_b0 (1 + A sin(2 pi x / L + phi)): the
+                             ballast stiffness (below the pad) varying
+                             periodically along the whole track, ``L`` free.
+support_stiffness(step)      k_b(x) = k_b0 (1 or r either side of x_s): a
+                             transition in the ballast's stiffness.
 nonlinear_support(sleeper|{}) R = k_b s (1 + (s / w_ref)^n) for s > 0: the
                              stiffening ballast (compression ``s``) under the
                              rail pad, ``n`` free, at one sleeper or over the
@@ -315,36 +321,37 @@ class SleeperStiffness(_SleeperEffect):
 
 
 class StiffnessGradient(Effect):
-    """Support stiffness changing along the track, ``k(x) = k0 exp(gamma (x - x_c))``."""
+    """The ballast stiffness changing along the track at a steady rate,
+    ``k_b(x) = k_b0 (1 + g (x - x_c))`` (``g`` [1/m], ``x_c`` the middle of
+    the instrumented zone; at least 0.05 k_b0 far out), below the rail pad
+    and in series with it (:func:`series_log_ratio`), over every model
+    sleeper: a transition towards a stiffer or softer formation."""
 
     name = "support_stiffness"
     stage = "stiffness"
-    param_names = ("gamma_per_m",)
+    param_names = ("gradient_per_m",)
     starts = ((0.05,), (-0.05,))
-    lower = (-1.0,)
-    upper = (1.0,)
-    scale = (0.1,)
+    lower = (-0.5,)
+    upper = (0.5,)
+    scale = (0.05,)
     null = (0.0,)
 
     def __init__(self):
         super().__init__({})
 
+    def ballast_factor(self, p, model):
+        return np.maximum(1.0 + p[0] * (model.x_model - model.x_centre), 0.05)
+
     def log_factor(self, p, model):
-        return p[0] * (model.x_model - model.x_centre)
+        return series_log_ratio(self.ballast_factor(p, model), model.k0(), model.k_pad_fitted())
 
     def report(self, p, model):
-        x = model.data.sleeper_x_m
-        kp = model.k_pad_fitted()
-
-        def kb(xx):
-            k = model.k0() * np.exp(p[0] * (xx - model.x_centre))
-            return 1.0 / (1.0 / k - 1.0 / kp) if kp > k else float("inf")
-
-        lo, hi = float(x.min()), float(x.max())
-        return {"change_per_m": float(np.expm1(p[0])),
-                "ballast_gradient_per_m": float((kb(hi) - kb(lo)) / (kb(model.x_centre) * (hi - lo))),
-                "k_first_kN_per_mm": float(model.k0() * np.exp(p[0] * (lo - model.x_centre)) * 1e-6),
-                "k_last_kN_per_mm": float(model.k0() * np.exp(p[0] * (hi - model.x_centre)) * 1e-6)}
+        x = np.asarray(model.data.sleeper_x_m, float)
+        k = model.k0() * np.exp(self.log_factor(p, model))[model.inst_model_idx]
+        lo, hi = int(np.argmin(x)), int(np.argmax(x))
+        return {"ballast_gradient_per_m": float(p[0]),
+                "change_per_m": float((k[hi] - k[lo]) / (model.k0() * (x[hi] - x[lo]))),
+                "k_first_kN_per_mm": float(k[lo] * 1e-6), "k_last_kN_per_mm": float(k[hi] * 1e-6)}
 
 
 class StiffnessProfile(Effect):
@@ -429,6 +436,118 @@ class StiffnessProfile(Effect):
             kb = np.where(kp > k, 1.0 / np.maximum(1.0 / k - 1.0 / kp, 1e-300), np.inf)
         out = {f"stiffness_ratio_{lab}": float(v) for lab, v in zip(self.labels, f)}
         out.update({f"ballast_stiffness_ratio_{lab}": float(v / kb0) for lab, v in zip(self.labels, kb)})
+        return out
+
+
+def series_log_ratio(f_b, k0: float, k_pad: float) -> np.ndarray:
+    """``log(k / k0)`` of a rail-seat support whose ballast stiffness (below the
+    pad, in series with it) is ``f_b`` times the baseline's: with
+    ``k_b0 = (1/k0 - 1/k_pad)^-1``, ``k = (1/k_pad + 1/(f_b k_b0))^-1``.
+    Where the pad is not stiffer than the support (no ballast share can be
+    told), the factor is taken on the whole support."""
+    f_b = np.asarray(f_b, float)
+    if not k_pad > 1.0001 * k0:
+        return np.log(f_b)
+    kb0 = 1.0 / (1.0 / k0 - 1.0 / k_pad)
+    return np.log(1.0 / (1.0 / k_pad + 1.0 / (f_b * kb0)) / k0)
+
+
+class StiffnessWave(Effect):
+    """The ballast stiffness varying periodically along the track,
+
+        k_b(x) = k_b0 (1 + a sin(2 pi q x) + b cos(2 pi q x))
+               = k_b0 (1 + A sin(2 pi x / L + phi)),
+
+    ``A = hypot(a, b)``, ``phi = atan2(b, a)`` at the campaign's ``x = 0``,
+    ``L = 1/q`` [m], over every model sleeper (a wave does not stop at the
+    instruments: the unmeasured neighbours shape the end sleepers'
+    deflection).  It acts on the ballast below the rail pad, in series with
+    it (:func:`series_log_ratio`), so the support's own ratio is not a
+    sinusoid when the pad takes a share.  ``L`` runs from two sleeper
+    spacings (the shortest wave the sleepers sample) to twice the
+    instrumented span plus two spacings: a longer wave shows the
+    instruments less than half a period, a trend that the gradient and the
+    smooth profile describe without claiming a period.  Its fit starts from
+    a few wavelengths in turn.  Parameters ``(a, b, q)``, ``q`` [1/m]."""
+
+    name = "support_stiffness"
+    stage = "stiffness"
+    param_names = ("a", "b", "inverse_wavelength_per_m")
+    scale = (0.1, 0.1, 0.05)
+
+    def __init__(self, model):
+        super().__init__({"profile": "wave"})
+        s = float(model.data.spacing_m)
+        q_max = 1.0 / (2.0 * s)
+        q_min = 1.0 / (2.0 * (float(np.ptp(model.data.sleeper_x_m)) + s))
+        self.lower = (-0.9, -0.9, q_min)
+        self.upper = (0.9, 0.9, q_max)
+        self.starts = tuple((0.0, 0.0, float(np.clip(1.0 / (n * s), q_min, q_max))) for n in (2.5, 4.0, 6.5, 10.5))
+        self.null = (0.0, 0.0, self.starts[1][2])
+
+    def ballast_factor(self, p, model):
+        ph = 2.0 * np.pi * p[2] * model.x_model
+        return np.maximum(1.0 + p[0] * np.sin(ph) + p[1] * np.cos(ph), 0.05)
+
+    def log_factor(self, p, model):
+        """At the last fitted ``k0`` and pad; :meth:`LoopModel.stiffness` uses
+        the parameter vector's own (:meth:`ballast_factor`)."""
+        return series_log_ratio(self.ballast_factor(p, model), model.k0(), model.k_pad_fitted())
+
+    def report(self, p, model):
+        a, b, q = (float(v) for v in p)
+        f = self.ballast_factor(p, model)[model.inst_model_idx]
+        out = {"amplitude": float(np.hypot(a, b)), "wavelength_m": 1.0 / q,
+               "wavelength_sleepers": 1.0 / (q * float(model.data.spacing_m)),
+               "phase_rad_at_x0": float(np.arctan2(b, a))}
+        k = np.exp(self.log_factor(p, model))[model.inst_model_idx]
+        labels = model.data.sleeper_labels
+        out.update({f"stiffness_ratio_{lab}": float(v) for lab, v in zip(labels, k)})
+        out.update({f"ballast_stiffness_ratio_{lab}": float(v) for lab, v in zip(labels, f)})
+        return out
+
+
+class StiffnessStep(Effect):
+    """A step in the ballast stiffness along the track (a transition: bridge
+    or culvert approach, a change of formation, a renewed length):
+
+        k_b(x) = k_b0 (1 + (r - 1) S((x - x_s) / w)),   S(u) = 1 / (1 + exp(-u))
+
+    ``r`` the ratio beyond the step (towards larger ``x``) to the support
+    before it, ``x_s`` [m] the step's place, ``w`` a tenth of the sleeper
+    spacing (sharp: the sleepers either side take 1 and ``r`` within 1 %),
+    over every model sleeper, below the pad and in series with it
+    (:func:`series_log_ratio`).  ``x_s`` lies within one spacing of the
+    instrumented zone; its fit starts in the middle of each bay between
+    instrumented sleepers in turn.  Parameters ``(log r, x_s)``."""
+
+    name = "support_stiffness"
+    stage = "stiffness"
+    param_names = ("log_ratio", "x_step_m")
+
+    def __init__(self, model):
+        super().__init__({"profile": "step"})
+        s = float(model.data.spacing_m)
+        x = np.sort(np.asarray(model.data.sleeper_x_m, float))
+        self.width_m = 0.1 * s
+        self.lower = (np.log(0.05), float(x[0] - s))
+        self.upper = (np.log(20.0), float(x[-1] + s))
+        self.scale = (0.3, 0.5 * s)
+        self.starts = tuple((0.0, float(0.5 * (a + b))) for a, b in zip(x[:-1], x[1:]))
+        self.null = (0.0, self.starts[0][1])
+
+    def ballast_factor(self, p, model):
+        u = np.clip((model.x_model - p[1]) / self.width_m, -60.0, 60.0)
+        return 1.0 + np.expm1(p[0]) / (1.0 + np.exp(-u))
+
+    def log_factor(self, p, model):
+        return series_log_ratio(self.ballast_factor(p, model), model.k0(), model.k_pad_fitted())
+
+    def report(self, p, model):
+        d = model.data
+        k = np.exp(self.log_factor(p, model))[model.inst_model_idx]
+        out = {"ballast_ratio_beyond_step": float(np.exp(p[0])), "x_step_m": float(p[1])}
+        out.update({f"stiffness_ratio_{lab}": float(v) for lab, v in zip(d.sleeper_labels, k)})
         return out
 
 
@@ -676,7 +795,7 @@ register_effect(SupportDamping, scope="sleeper")
 register_effect(StiffnessGradient, scope="track")
 register_effect(StiffnessProfile, scope="track", candidates=lambda model, _: [
     StiffnessProfile(model, "legendre", 3), StiffnessProfile(model, "per_sleeper"),
-    StiffnessProfile(model, "per_sleeper", reach=1)])
+    StiffnessProfile(model, "per_sleeper", reach=1), StiffnessWave(model), StiffnessStep(model)])
 register_effect(NonlinearSupport, scope="track", candidates=lambda model, _: [NonlinearSupport(None, _s_ref(model))])
 register_effect(LateralImbalance, scope="track")
 register_effect(ChannelGain, scope="channel")

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from loadshare.loop.data import LoopData
-from loadshare.loop.effects import Effect
+from loadshare.loop.effects import Effect, series_log_ratio
 from loadshare.loop.track import CondensedBeam
 
 
@@ -219,7 +219,11 @@ class LoopModel:
     def stiffness(self, theta, effects) -> np.ndarray:
         logk = np.full(self.n_model_sleepers, theta[0])
         for e, sl in zip(effects, self.layout(effects)):
-            if e.stage == "stiffness":
+            if e.stage == "stiffness" and hasattr(e, "ballast_factor"):
+                # the ballast's share, in series with this parameter vector's own pad
+                logk = logk + series_log_ratio(e.ballast_factor(theta[sl], self), float(np.exp(theta[0])),
+                                               self.k_pad(theta))
+            elif e.stage == "stiffness":
                 logk = logk + e.log_factor(theta[sl], self)
         return np.exp(logk)
 
