@@ -199,6 +199,40 @@ def test_preloaded_bed_is_cached_per_load_history(tiny, tmp_path):
     assert "preload_cycles" not in plain
 
 
+def test_traffic_stopped_after_a_pass_goes_on_from_it(tiny, tmp_path, monkeypatch):
+    """Each pass of the traffic is checkpointed: a run stopped after the
+    first of three goes on with the second, and ends where the run that was
+    never stopped ends."""
+    import shutil
+
+    import dem_core.checkpoint as ck
+    from loadshare.dem.loading import preloaded_bed
+
+    t = np.linspace(0.0, 0.06, 121)
+    load = 18e3 * np.exp(-((t - 0.03) / 0.01) ** 2)
+    whole, stopped = tmp_path / "whole", tmp_path / "stopped"
+    shutil.copytree(tiny[0], whole)
+    shutil.copytree(tiny[0], stopped)
+    sim_w, sl_w, st_w = preloaded_bed(TINY, whole, t, load, 3)
+    real = ck.save_checkpoint
+
+    def save_then_stop(sim, path, *, extra=None):
+        out = real(sim, path, extra=extra)
+        if (extra or {}).get("state", {}).get("preload_done") == 1:
+            raise KeyboardInterrupt
+        return out
+
+    monkeypatch.setattr(ck, "save_checkpoint", save_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        preloaded_bed(TINY, stopped, t, load, 3)
+    monkeypatch.setattr(ck, "save_checkpoint", real)
+    sim_s, sl_s, st_s = preloaded_bed(TINY, stopped, t, load, 3)
+    assert not st_s["cached"] and st_s["preload_cycles"] == 3 and "preload_done" not in st_s
+    assert sim_s.time == pytest.approx(sim_w.time, abs=1e-12)
+    assert float(sl_s.position[2]) == pytest.approx(float(sl_w.position[2]), abs=1e-9)
+    assert st_s["preload_settlement_m"] == pytest.approx(st_w["preload_settlement_m"], abs=1e-9)
+
+
 def test_validate_command_bad_input(tmp_path, capsys):
     from loadshare.commands.cli import main
 

@@ -139,7 +139,7 @@ def run_load(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, *,
 
 
 def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, cycles: int, *,
-                    progress: bool = False) -> dict:
+                    progress: bool = False, after_pass=None) -> dict:
     """The traffic a bed has carried before the campaign: ``cycles`` passes of
     the same rail-seat load history (N, at ``load_time_s``) on the sleeper,
     each followed by a rest with local damping, as the bed rests between
@@ -156,15 +156,22 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
     guard, :func:`bed.check_bed`, then decides).  Returns the new state
     (:func:`bed.bed_state`, with the unbalanced ratio after the last rest
     and ``preload_cycles``, ``preload_settlement_m``: the sleeper's lasting
-    settlement over the cycles, downward positive)."""
+    settlement over the cycles, downward positive).
+
+    Resumable: a ``state`` with ``preload_done`` passes (and the sleeper's
+    level before the first, ``preload_z_start_m``) goes on with the next
+    pass; ``after_pass(partial_state)`` is called after each pass's rest
+    but the last (to checkpoint it)."""
     from loadshare.dem.bed import LOCAL_DAMPING, bed_state
 
-    check_bed(state, cfg)
+    done = int(state.get("preload_done", 0))
+    if not done:
+        check_bed(state, cfg)
     dt = _load_dt(sim, state)
-    z_start = float(sleeper.position[2])
+    z_start = float(state.get("preload_z_start_m", sleeper.position[2]))
     damping = sim.local_damping
     ratio = math.inf
-    for k in range(int(cycles)):
+    for k in range(done, int(cycles)):
         wall = _time.perf_counter()
         t_load, _ = _drive(sim, sleeper, cfg, load_time_s, load_N, hold_last=False)
         sim.local_damping = 0.0
@@ -178,8 +185,11 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
         if progress:
             print(f"  preload {k + 1}/{cycles}: settlement {1e3 * (z_start - float(sleeper.position[2])):.3f} mm, "
                   f"unbalanced ratio {ratio:.1e} ({_time.perf_counter() - wall:.0f} s)", flush=True)
+        if after_pass is not None and not last:
+            sim.local_damping = damping
+            after_pass(dict(state, preload_done=k + 1, preload_z_start_m=z_start, unbalanced_ratio=float(ratio)))
     sim.local_damping = damping
-    new = dict(state)
+    new = {k: v for k, v in state.items() if k not in ("preload_done", "preload_z_start_m")}
     new.update({k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"})
     new["unbalanced_ratio"] = float(ratio)
     new["preload_cycles"] = int(cycles)
@@ -191,7 +201,8 @@ def preloaded_bed(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *
     """A settled bed (:func:`bed.settled_bed`) after :func:`traffic_preload`,
     the preloaded state cached beside the bed, keyed by the bed, the load
     history and ``cycles``: a second validation of the same passage starts
-    from it, and a preloaded bed whose last rest stopped above the guard
+    from it, a run stopped during the traffic goes on after the last pass
+    it finished, and a preloaded bed whose last rest stopped above the guard
     settles on from where it stopped (:func:`bed.settle_on`), as a settled
     bed does.  ``cycles`` 0 gives the settled bed.  Returns ``(sim,
     sleeper, state)``."""
@@ -209,19 +220,26 @@ def preloaded_bed(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *
     h.update(np.ascontiguousarray(load_N, float).tobytes())
     path = None if cache_dir is None else Path(cache_dir) / f"bed-{cfg.key()}-traffic-{h.hexdigest()[:16]}.npz"
 
-    def save():
+    def save(st=None):
         if path is not None:
-            save_checkpoint(sim, path, extra={"state": {k: v for k, v in state.items() if k != "cached"}})
+            st = state if st is None else st
+            save_checkpoint(sim, path, extra={"state": {k: v for k, v in st.items() if k != "cached"}})
 
+    saved = None
     if path is not None and path.is_file():
         restore_checkpoint(sim, path)
-        state = dict(load_checkpoint(path)[1]["extra"]["state"], cached=True)
+        saved = dict(load_checkpoint(path)[1]["extra"]["state"])
+    if saved is not None and "preload_done" not in saved:
+        state = dict(saved, cached=True)
         if progress:
             print(f"  preload: reusing {path.name} ({state['preload_cycles']} passes, "
                   f"settlement {1e3 * state['preload_settlement_m']:.3f} mm)", flush=True)
     else:
-        state = dict(traffic_preload(sim, sleeper, state, cfg, load_time_s, load_N, cycles, progress=progress),
-                     cached=False)
+        if saved is not None and progress:
+            print(f"  preload: going on from {path.name} after pass {saved['preload_done']}", flush=True)
+        # each pass is checkpointed: a run stopped in the traffic goes on from the last pass done
+        state = dict(traffic_preload(sim, sleeper, saved or state, cfg, load_time_s, load_N, cycles,
+                                     progress=progress, after_pass=save), cached=False)
         save()
     if not state["unbalanced_ratio"] <= cfg.max_ratio:
         z = float(sleeper.position[2])
