@@ -644,12 +644,19 @@ def settled_bed(cfg: BedConfig, cache_dir=None, *, progress: bool = False):
     return sim, sleeper, state
 
 
+def bed_dt(sim, state: dict) -> float:
+    """The bed's time step (s): the one it was settled with, at most 0.3 of
+    the critical step of its lightest particle on its own spring (a sandy
+    bed's grains; a bed cached before that was kept reads its stones')."""
+    return min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
+
+
 def settle_on(sim, cfg: BedConfig, state: dict, *, progress: bool = False) -> dict:
     """Settling is resumable: a bed that stopped above the guard goes on from
     where it stopped (velocities and contacts kept, local damping on) for a
     quarter of ``cfg.settle_max_s``.  Returns the new state, with
     ``settle_resumed`` counting the resumptions; the caller saves it."""
-    dt = min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
+    dt = bed_dt(sim, state)
     damping = sim.local_damping
     sim.local_damping = damping if damping > 0 else LOCAL_DAMPING
     ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "settling resumed")

@@ -37,20 +37,13 @@ import time as _time
 import numpy as np
 import xarray as xr
 
-from loadshare.dem.bed import G, BedConfig, check_bed
+from loadshare.dem.bed import G, BedConfig, bed_dt, check_bed
 from loadshare.dem.load_history import check_history
 from loadshare.dem.validation import lowpass
 
 
 #: sampling rate (Hz) of the load step's histories
 SAMPLE_RATE_HZ = 2000.0
-
-
-def _load_dt(sim, state):
-    """The bed's time step (s): the one it was settled with, at most 0.3 of
-    the critical step of its lightest particle on its own spring (a sandy
-    bed's grains; a bed cached before that was kept reads its stones')."""
-    return min(float(state.get("dt_s") or math.inf), 0.3 * sim.critical_timestep())
 
 
 def _drive(sim, sleeper, cfg: BedConfig, load_time_s, load_N, hold_last: bool):
@@ -86,7 +79,7 @@ def run_load(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load_N, *,
     t_load, p_load = _drive(sim, sleeper, cfg, load_time_s, load_N, hold_last=True)
     frac = cfg.load_fraction
     sim.local_damping = 0.0
-    dt = _load_dt(sim, state)
+    dt = bed_dt(sim, state)
     z0 = float(sleeper.position[2])
     bottom = z0 - float(sleeper.half_extents[2])
     cx = sim.clump_positions
@@ -167,7 +160,7 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
     done = int(state.get("preload_done", 0))
     if not done:
         check_bed(state, cfg)
-    dt = _load_dt(sim, state)
+    dt = bed_dt(sim, state)
     z_start = float(state.get("preload_z_start_m", sleeper.position[2]))
     damping = sim.local_damping
     ratio = math.inf
@@ -186,7 +179,6 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
             print(f"  preload {k + 1}/{cycles}: settlement {1e3 * (z_start - float(sleeper.position[2])):.3f} mm, "
                   f"unbalanced ratio {ratio:.1e} ({_time.perf_counter() - wall:.0f} s)", flush=True)
         if after_pass is not None and not last:
-            sim.local_damping = damping
             after_pass(dict(state, preload_done=k + 1, preload_z_start_m=z_start, unbalanced_ratio=float(ratio)))
     sim.local_damping = damping
     new = {k: v for k, v in state.items() if k not in ("preload_done", "preload_z_start_m")}

@@ -320,15 +320,40 @@ class SleeperStiffness(_SleeperEffect):
         return {"stiffness_ratio": f, "ballast_stiffness_ratio": float(kb / kb0), "k_kN_per_mm": k * 1e-6}
 
 
-class StiffnessGradient(Effect):
+def series_log_ratio(f_b, k0: float, k_pad: float) -> np.ndarray:
+    """``log(k / k0)`` of a rail-seat support whose ballast stiffness (below the
+    pad, in series with it) is ``f_b`` times the baseline's: with
+    ``k_b0 = (1/k0 - 1/k_pad)^-1``, ``k = (1/k_pad + 1/(f_b k_b0))^-1``.
+    Where the pad is not stiffer than the support (no ballast share can be
+    told), the factor is taken on the whole support."""
+    f_b = np.asarray(f_b, float)
+    if not k_pad > 1.0001 * k0:
+        return np.log(f_b)
+    kb0 = 1.0 / (1.0 / k0 - 1.0 / k_pad)
+    return np.log(1.0 / (1.0 / k_pad + 1.0 / (f_b * kb0)) / k0)
+
+
+class _BallastStiffness(Effect):
+    """A support-stiffness effect written on the ballast below the pad: a
+    subclass gives ``ballast_factor(p, model)`` on the model sleepers, and
+    :meth:`LoopModel.stiffness` sets it in series with the parameter
+    vector's own ``k0`` and pad (:func:`series_log_ratio`)."""
+
+    name = "support_stiffness"
+    stage = "stiffness"
+
+    def log_factor(self, p, model):
+        """At the last fitted ``k0`` and pad (for the reports)."""
+        return series_log_ratio(self.ballast_factor(p, model), model.k0(), model.k_pad_fitted())
+
+
+class StiffnessGradient(_BallastStiffness):
     """The ballast stiffness changing along the track at a steady rate,
     ``k_b(x) = k_b0 (1 + g (x - x_c))`` (``g`` [1/m], ``x_c`` the middle of
     the instrumented zone; at least 0.05 k_b0 far out), below the rail pad
     and in series with it (:func:`series_log_ratio`), over every model
     sleeper: a transition towards a stiffer or softer formation."""
 
-    name = "support_stiffness"
-    stage = "stiffness"
     param_names = ("gradient_per_m",)
     starts = ((0.05,), (-0.05,))
     lower = (-0.5,)
@@ -341,9 +366,6 @@ class StiffnessGradient(Effect):
 
     def ballast_factor(self, p, model):
         return np.maximum(1.0 + p[0] * (model.x_model - model.x_centre), 0.05)
-
-    def log_factor(self, p, model):
-        return series_log_ratio(self.ballast_factor(p, model), model.k0(), model.k_pad_fitted())
 
     def report(self, p, model):
         x = np.asarray(model.data.sleeper_x_m, float)
@@ -439,20 +461,7 @@ class StiffnessProfile(Effect):
         return out
 
 
-def series_log_ratio(f_b, k0: float, k_pad: float) -> np.ndarray:
-    """``log(k / k0)`` of a rail-seat support whose ballast stiffness (below the
-    pad, in series with it) is ``f_b`` times the baseline's: with
-    ``k_b0 = (1/k0 - 1/k_pad)^-1``, ``k = (1/k_pad + 1/(f_b k_b0))^-1``.
-    Where the pad is not stiffer than the support (no ballast share can be
-    told), the factor is taken on the whole support."""
-    f_b = np.asarray(f_b, float)
-    if not k_pad > 1.0001 * k0:
-        return np.log(f_b)
-    kb0 = 1.0 / (1.0 / k0 - 1.0 / k_pad)
-    return np.log(1.0 / (1.0 / k_pad + 1.0 / (f_b * kb0)) / k0)
-
-
-class StiffnessWave(Effect):
+class StiffnessWave(_BallastStiffness):
     """The ballast stiffness varying periodically along the track,
 
         k_b(x) = k_b0 (1 + a sin(2 pi q x) + b cos(2 pi q x))
@@ -470,8 +479,6 @@ class StiffnessWave(Effect):
     smooth profile describe without claiming a period.  Its fit starts from
     a few wavelengths in turn.  Parameters ``(a, b, q)``, ``q`` [1/m]."""
 
-    name = "support_stiffness"
-    stage = "stiffness"
     param_names = ("a", "b", "inverse_wavelength_per_m")
     scale = (0.1, 0.1, 0.05)
 
@@ -489,11 +496,6 @@ class StiffnessWave(Effect):
         ph = 2.0 * np.pi * p[2] * model.x_model
         return np.maximum(1.0 + p[0] * np.sin(ph) + p[1] * np.cos(ph), 0.05)
 
-    def log_factor(self, p, model):
-        """At the last fitted ``k0`` and pad; :meth:`LoopModel.stiffness` uses
-        the parameter vector's own (:meth:`ballast_factor`)."""
-        return series_log_ratio(self.ballast_factor(p, model), model.k0(), model.k_pad_fitted())
-
     def report(self, p, model):
         a, b, q = (float(v) for v in p)
         f = self.ballast_factor(p, model)[model.inst_model_idx]
@@ -507,7 +509,7 @@ class StiffnessWave(Effect):
         return out
 
 
-class StiffnessStep(Effect):
+class StiffnessStep(_BallastStiffness):
     """A step in the ballast stiffness along the track (a transition: bridge
     or culvert approach, a change of formation, a renewed length):
 
@@ -521,8 +523,6 @@ class StiffnessStep(Effect):
     instrumented zone; its fit starts in the middle of each bay between
     instrumented sleepers in turn.  Parameters ``(log r, x_s)``."""
 
-    name = "support_stiffness"
-    stage = "stiffness"
     param_names = ("log_ratio", "x_step_m")
 
     def __init__(self, model):
@@ -539,9 +539,6 @@ class StiffnessStep(Effect):
     def ballast_factor(self, p, model):
         u = np.clip((model.x_model - p[1]) / self.width_m, -60.0, 60.0)
         return 1.0 + np.expm1(p[0]) / (1.0 + np.exp(-u))
-
-    def log_factor(self, p, model):
-        return series_log_ratio(self.ballast_factor(p, model), model.k0(), model.k_pad_fitted())
 
     def report(self, p, model):
         d = model.data
