@@ -389,6 +389,12 @@ def sphere_forces(x, v, w, r, mat, me, body, table, gravity, pf, ptj, tr_start, 
                 td[i, 2] = q
                 e -= q * w[i, 2]
                 eacc[i, E_LOCAL] += e * dt
+            else:
+                # the kicks add fd, td: a damped run's last values must not
+                # go on acting once the damping is switched off
+                for c in range(3):
+                    fd[i, c] = 0.0
+                    td[i, c] = 0.0
         f[i, 0] = f0
         f[i, 1] = f1
         f[i, 2] = f2

@@ -220,3 +220,8 @@ def clump_forces(cx, cv, cq, cL, cm, inv_ip, c_start, c_members, x, f, t, gravit
             ctd[c, 2] = q
             e -= q * wz
             c_eloc[c] += e * dt
+        else:
+            # as for spheres: no damped run's force left over once it is off
+            for d in range(3):
+                cfd[c, d] = 0.0
+                ctd[c, d] = 0.0

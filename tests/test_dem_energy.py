@@ -83,3 +83,53 @@ def settled_packing(n=120, r=0.002, threads=None, mu=0.5, seed=2, fill_height=13
     sim.add_spheres(pts, radii, m)
     _box_walls(sim, lo, hi, w, top=False)
     return sim, m, w, L
+
+
+def test_switching_local_damping_off_leaves_no_force_behind():
+    """Local damping acts through its own force arrays.  A sphere and a
+    clump pressed into a frictional floor with damping on, then released
+    with it off: in free flight they fall at exactly g and spin at a
+    constant rate.  Before the damping force was cleared when switched
+    off, the damped step's last force went on pushing them for good (a
+    sand grain of a loaded bed reached 280 m/s)."""
+    from dem_core import clump_template
+
+    r = 0.003
+    sim = Simulation((-0.05, -0.05, -0.01), (0.05, 0.05, 0.2), gravity=(0, 0, -9.81), local_damping=0.7)
+    m = sim.add_material("grain", 2650.0)
+    w = sim.add_material("floor", 2650.0)
+    sim.set_contact(m, m, kn=1e5)
+    sim.set_contact(m, w, kn=1e5, ks=1e5, mu=0.5, beta_n=0.05)
+    sim.add_wall(PlaneWall((0, 0, 0), (0, 0, 1), w))
+    # each falls onto the floor with a sideways slide, so at contact it has
+    # force, torque and velocity in every direction
+    sim.add_spheres([[-0.02, 0.0, r + 1e-3]], r, m, velocities=[[0.3, -0.2, -0.6]])
+    tmpl = clump_template([[-r, 0, 0], [r, 0, 0]], [r, r])
+    sim.add_clumps(tmpl, [[0.02, 0.0, r + 1e-3]], material=m, velocities=[[-0.3, 0.2, -0.6]])
+    dt = 0.1 * sim.critical_timestep()
+
+    def touching():
+        i = sim.contacts(include_walls=True)["i"]
+        return {int(k == 0) for k in i}        # 1: the sphere, 0: a clump member
+
+    while touching() != {0, 1} and sim.time < 0.01:
+        sim.run(steps=10, dt=dt)
+    assert touching() == {0, 1}
+    sim.run(steps=20, dt=dt)                   # well into the contacts, damped
+    sim.local_damping = 0.0
+    for _ in range(2000):                      # until both have left the floor
+        sim.run(steps=10, dt=dt)
+        if len(sim.contacts(include_walls=True)["i"]) == 0:
+            break
+    assert len(sim.contacts(include_walls=True)["i"]) == 0, "they never took off"
+    v0, w0 = sim.velocities[0].copy(), sim.angular_velocities[0].copy()
+    cv0, cL0 = sim.clump_velocities[0].copy(), sim.clump_angular_momenta[0].copy()
+    n = 50
+    sim.run(steps=n, dt=dt)
+    g = np.array([0.0, 0.0, -9.81])
+    assert sim.velocities[0] - v0 == pytest.approx(g * n * dt, abs=1e-9)
+    assert sim.angular_velocities[0] == pytest.approx(w0, abs=1e-9)
+    assert sim.clump_velocities[0] - cv0 == pytest.approx(g * n * dt, abs=1e-9)
+    # a free rigid body keeps its lab-frame angular momentum
+    assert np.linalg.norm(cL0) > 0 and np.linalg.norm(w0) > 0
+    assert sim.clump_angular_momenta[0] == pytest.approx(cL0, rel=1e-9, abs=1e-15)

@@ -44,6 +44,9 @@ from loadshare.dem.validation import lowpass
 
 #: sampling rate (Hz) of the load step's histories
 SAMPLE_RATE_HZ = 2000.0
+#: part of the preloaded bed's cache key; raised when a change of the
+#: simulation makes earlier cached traffic passes wrong
+TRAFFIC_CACHE_VERSION = 2
 
 
 def _drive(sim, sleeper, cfg: BedConfig, load_time_s, load_N, hold_last: bool):
@@ -207,7 +210,9 @@ def preloaded_bed(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *
     sim, sleeper, state = settled_bed(cfg, cache_dir, progress=progress)
     if not int(cycles):
         return sim, sleeper, state
-    h = hashlib.sha256(f"{cfg.key()} {int(cycles)}".encode())
+    # the version: passes cached before dem_core cleared a switched-off
+    # local damping force carried that force through the traffic
+    h = hashlib.sha256(f"{cfg.key()} {int(cycles)} {TRAFFIC_CACHE_VERSION}".encode())
     h.update(np.ascontiguousarray(load_time_s, float).tobytes())
     h.update(np.ascontiguousarray(load_N, float).tobytes())
     path = None if cache_dir is None else Path(cache_dir) / f"bed-{cfg.key()}-traffic-{h.hexdigest()[:16]}.npz"
