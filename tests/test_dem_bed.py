@@ -31,6 +31,28 @@ def test_sizes_follow_the_grading():
         grading_curve("sand")
 
 
+def test_sand_contacts_inherit_and_roll_with_resistance():
+    """Ballast-sand contacts: springs in series, the lower friction, the sand's
+    rolling resistance; the mirror planes have none; the clean bed's cache
+    key does not see the sand's settings, a sandy bed's does."""
+    from loadshare.dem.bed import _new_sim
+
+    cfg = BedConfig(sand_content=0.5, sand_cg=30.0)
+    sim, m = _new_sim(cfg, 1.0)
+    kn_s, _ = cfg.sand_stiffness()
+    bs = sim.contact_law(m["ballast"], m["sand"])
+    assert bs["normal"]["kn"] == pytest.approx(cfg.kn_N_m * kn_s / (cfg.kn_N_m + kn_s))
+    assert bs["tangential"]["mu"] == pytest.approx(min(cfg.mu, cfg.sand_mu))
+    assert bs["rolling"]["mu_r"] == pytest.approx(cfg.sand_mu_r) == pytest.approx(0.13)
+    assert sim.contact_law(m["sand"], m["sand"])["rolling"]["mu_r"] == pytest.approx(0.13)
+    assert sim.contact_law(m["sand"], m["mirror"])["rolling"]["model"] == "none"
+    assert sim.contact_law(m["ballast"], m["ballast"])["rolling"]["model"] == "none"
+    assert BedConfig().key() == BedConfig(sand_mu_r=0.3).key()
+    assert cfg.key() != dataclasses.replace(cfg, sand_mu_r=0.0).key()
+    with pytest.raises(InputError, match="sand_mu_r"):
+        BedConfig(sand_mu_r=-0.1).validate()
+
+
 def test_sand_stiffness_follows_eq13_at_the_grains_size():
     # the paper's sand, enlarged 5x (1-4 mm, r = 1.25 mm): Table 4's 2.0e5 / 1.5e5 N/m
     kn, ks = BedConfig(sand_cg=5.0, sand_content=0.5).sand_stiffness()

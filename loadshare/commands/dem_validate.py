@@ -67,6 +67,9 @@ def add_arguments(p) -> None:
     p.add_argument("--sand-content", type=float, default=0.6, help="void fraction filled by sand "
                                                                   "in a sandy bed (default 0.6)")
     p.add_argument("--sand-cg", type=float, default=10.0, help="sand coarse-graining factor")
+    p.add_argument("--sand-mu-r", type=float, default=None,
+                   help="rolling friction of the sand's contacts (default 0.13: what calibrate-sand "
+                        "finds for 33.0 deg at mu 0.65)")
     p.add_argument("--settle-max", type=float, default=8.0,
                    help="simulated settling seconds at most (default 8: half deposition, a quarter each "
                         "for the compaction and under the sleeper)")
@@ -98,6 +101,8 @@ def _bed_config(args, **over):
                     grading_scale=args.grading_scale, balls=args.balls,
                     settle_max_s=args.settle_max, seed=args.seed, sand_cg=args.sand_cg,
                     sand_content=args.sand_content if args.bed == "sandy" else 0.0)
+    if args.sand_mu_r is not None:
+        cfg = dataclasses.replace(cfg, sand_mu_r=args.sand_mu_r)
     cfg = dataclasses.replace(cfg, **over)
     cfg.validate()
     return cfg

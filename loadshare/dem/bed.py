@@ -66,6 +66,15 @@ coarse-grained layer as stiff as the fine one (a layer of grains of size
 2e5 N/m at 30x left the sand 6x too soft.  Ballast-sand
 contacts inherit both (PFC's linear-model rule): springs in series
 ``k = k_1 k_2 / (k_1 + k_2)``, friction ``min(mu_1, mu_2)``.
+
+A sphere is not a sand grain: at ``mu = 0.65`` alone spheres pour a heap
+of 7.5 deg (Eq. 4), not the laboratory's 33 deg (:mod:`sand_calibration`;
+LIGGGHTS 3.8 finds the same), so a bed of them fills the voids with a
+near-fluid.  The sand's contacts therefore carry the rolling resistance
+that calibration finds (``sand_mu_r``, dem_core's elastic-plastic rolling
+spring ``k_r = k_s R_eff^2``, ``|M_r| <= mu_r R_eff F_n``), the
+ballast-sand ones too: it stands for the grain's angularity, whatever the
+grain rolls on.  The mirror planes have none (they are symmetry planes).
 """
 from __future__ import annotations
 
@@ -130,6 +139,9 @@ class BedConfig:
     sand_kn_N_m: float | None = None      # None: Eq. 13 at the enlarged grains' mean radius
     sand_ks_N_m: float | None = None      # None: Eq. 14
     sand_mu: float = 0.65
+    #: rolling friction of the sand's spheres: what ``dem calibrate-sand`` finds
+    #: for the laboratory 33.0 deg at mu 0.65 (0.128-0.132 on the reduced rig)
+    sand_mu_r: float = 0.13
     sand_density_kg_m3: float = 2650.0
     seed: int = 1
 
@@ -151,6 +163,8 @@ class BedConfig:
                              key="balls")
         if not 0 <= self.sand_content <= 1:
             raise InputError(f"must be in [0, 1], got {self.sand_content!r}", key="sand_content")
+        if not (isinstance(self.sand_mu_r, (int, float)) and 0 <= self.sand_mu_r < 1):
+            raise InputError(f"must be in [0, 1), got {self.sand_mu_r!r}", key="sand_mu_r")
         if self.sleeper_width_m >= self.spacing_m:
             raise InputError("sleeper wider than the spacing", key="sleeper_width_m")
 
@@ -304,13 +318,13 @@ def _new_sim(cfg: BedConfig, top: float):
     sim.set_contact(ballast, mirror, dc.ContactLaw(mu=0.0, **law))
     kn_sand, ks_sand = cfg.sand_stiffness()
     sk = dict(kn=kn_sand, ks=ks_sand, beta_n=cfg.beta_n, beta_s=cfg.beta_s)
-    sim.set_contact(sand, sand, dc.ContactLaw(mu=cfg.sand_mu, **sk))
+    sim.set_contact(sand, sand, dc.ContactLaw(mu=cfg.sand_mu, mu_r=cfg.sand_mu_r, **sk))
     sim.set_contact(sand, mirror, dc.ContactLaw(mu=0.0, **sk))
     # attribute inheritance: springs in series, the lower friction
     ser = lambda a, b: a * b / (a + b)          # noqa: E731
     sim.set_contact(ballast, sand, dc.ContactLaw(
         kn=ser(cfg.kn_N_m, kn_sand), ks=ser(cfg.ks_N_m, ks_sand),
-        mu=min(cfg.mu, cfg.sand_mu), beta_n=cfg.beta_n, beta_s=cfg.beta_s))
+        mu=min(cfg.mu, cfg.sand_mu), mu_r=cfg.sand_mu_r, beta_n=cfg.beta_n, beta_s=cfg.beta_s))
     walls = [dc.PlaneWall((0, 0, 0), (0, 0, 1), material=ballast),          # base (frictional)
              dc.PlaneWall((x0, 0, 0), (1, 0, 0), material=mirror),
              dc.PlaneWall((0, 0, 0), (0, 1, 0), material=mirror),
