@@ -56,7 +56,9 @@ def reference_run():
     out = {"positions": sim.positions, "velocities": sim.velocities,
            "angular_velocities": sim.angular_velocities, "forces": sim.forces,
            "torques": sim.torques, "n_contacts": np.array(len(c["i"])),
-           "energy": np.array([sim.energy.absolute()[k] for k in sorted(sim.energy.absolute())])}
+           "energy": np.array([sim.energy.absolute()[k] for k in sorted(sim.energy.absolute())]),
+           # not in the fixture: the scale of the net forces' round-off
+           "contact_force_max": np.max(c["normal_force"]), "radius": np.array(r)}
     return {k: np.array(v) for k, v in out.items()}
 
 

@@ -115,6 +115,11 @@ def test_linear_law_reproduces_reference_run():
     ref = np.load(dem_linear_reference.FIXTURE)
     now = dem_linear_reference.reference_run()
     assert int(now["n_contacts"]) == int(ref["n_contacts"]) > 50
+    # a net force is the small remainder of contact forces up to ~2000x
+    # larger, so its round-off (another numba, LLVM or CPU) scales with those
+    lever = {"forces": 1.0, "torques": float(now["radius"])}
     for key in ref.files:
         scale = np.max(np.abs(ref[key]), initial=0.0) or 1.0
+        if key in lever:
+            scale = max(scale, float(now["contact_force_max"]) * lever[key])
         assert np.allclose(now[key], ref[key], rtol=1e-9, atol=1e-9 * scale), key
