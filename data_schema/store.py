@@ -113,6 +113,18 @@ def save_campaign(tree: xr.DataTree, path, check: bool = True) -> Path:
     return path
 
 
+def assign_scalar_text(var, value: str) -> None:
+    """Write ``value`` into a scalar (0-d) text variable of netCDF4.
+
+    The releases this was first written against took a scalar string only
+    by index (``v[0]``); netCDF4 1.7.6 refuses that and takes it only whole
+    (``v[...]``), so both are tried, whole first."""
+    try:
+        var[...] = value
+    except (IndexError, TypeError, ValueError):
+        var[0] = value
+
+
 def _copy_group(src, dst, skip, slice_len=1 << 20):
     """Copy a netCDF4 group tree raw (no masking or scaling), slice by slice."""
     dst.setncatts({k: src.getncattr(k) for k in src.ncattrs()})
@@ -141,7 +153,7 @@ def _copy_group(src, dst, skip, slice_len=1 << 20):
             for v in (var, out):
                 v.set_var_chunk_cache(size=room, nelems=37, preemption=1.0)
         if var.ndim == 0 and var.dtype == str:
-            out[0] = var.getValue()  # netCDF4 writes a scalar text variable by index only
+            assign_scalar_text(out, var.getValue())
         elif var.ndim == 0:
             out.assignValue(var.getValue())
         elif var.ndim == 1 or var.dtype == str:

@@ -348,7 +348,7 @@ def _create_stream(root, st: Stream, manifest: Manifest, chunk, compress):
             cv = g.createVariable(name, str if isinstance(value, str) else "f8", ())
             cv.setncatts(attrs)
             if isinstance(value, str):
-                cv[0] = value  # a scalar text variable is written by index
+                data_schema.store.assign_scalar_text(cv, value)
             else:
                 cv.assignValue(value)
         v.coordinates = " ".join(coords)
