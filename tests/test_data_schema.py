@@ -184,3 +184,19 @@ def test_signal_keeps_its_time_without_a_time_index(tmp_path):
     np.testing.assert_array_equal(lazy["time"].values, np.arange(1000) / 2000.0)
     np.testing.assert_array_equal(lazy["time"].values, full["time"].values)
     assert set(lazy.coords) == {"time"}
+
+
+def test_scalar_text_variable_round_trips(tmp_path):
+    """A 0-d string variable (a channel's text coordinate) is written whole on
+    the netCDF4 installed, and reads back in netCDF4 and in xarray."""
+    import netCDF4
+
+    from data_schema.store import assign_scalar_text
+
+    path = tmp_path / "s.nc"
+    with netCDF4.Dataset(path, "w") as ds:
+        assign_scalar_text(ds.createVariable("side", str, ()), "left")
+    with netCDF4.Dataset(path) as ds:
+        assert ds["side"].getValue() == "left"
+    with xr.open_dataset(path) as ds:
+        assert str(ds["side"].values) == "left"
