@@ -69,6 +69,41 @@ def test_sand_stiffness_follows_eq13_at_the_grains_size():
         BedConfig(sand_modulus_Pa=-1.0).validate()
 
 
+def test_sand_falls_into_the_crib_of_a_laid_sleeper(monkeypatch):
+    """The sand blows in over a built track: the sleeper is laid before the
+    first grain, and every grain is poured over the crib, clear of the
+    sleeper's footprint, so none starts between the sleeper and its stones
+    (poured before the sleeper, the grains made the layer it was laid on)."""
+    import dem_core
+
+    import loadshare.dem.bed as bed_mod
+
+    events = []
+    monkeypatch.setattr(bed_mod, "_settle", lambda sim, *a, **k: 0.0)
+    real_add = dem_core.Simulation.add_spheres
+    real_lay = bed_mod._lay_sleeper
+
+    def add(sim, x, r, material, *a, **k):
+        events.append(("sand", np.array(x), np.array(r)))
+        return real_add(sim, x, r, material, *a, **k)
+
+    def lay(*a, **k):
+        events.append(("sleeper",))
+        return real_lay(*a, **k)
+
+    monkeypatch.setattr(dem_core.Simulation, "add_spheres", add)
+    monkeypatch.setattr(bed_mod, "_lay_sleeper", lay)
+    cfg = dataclasses.replace(TINY, sand_content=0.6, sand_cg=25.0, sand_batches=3, sand_top_m=0.01)
+    sim, sleeper, state = bed_mod.build_bed(cfg)
+    kinds = [e[0] for e in events]
+    assert kinds[0] == "sleeper" and kinds.count("sand") == 4 and "sleeper" not in kinds[1:]
+    yb = 0.5 * cfg.sleeper_width_m
+    for _, x, r in events[1:]:
+        assert np.all(x[:, 1] - r > yb) and np.all(x[:, 1] + r < cfg.length_y_m)
+    assert state["sand"] == sum(len(e[2]) for e in events[1:]) > 0
+    assert state["sand_under_sleeper"] == 0
+
+
 def test_region_and_load_share():
     half = BedConfig(region="half-section")
     # half cross-section: trapezoid 1.75 m on top, 1.75 + 0.35 * 1.75 at the base, half a spacing long

@@ -237,7 +237,8 @@ def run(args) -> int:
                         "wheels": wheels, "band": band})
     first = results[0]
     bed = {k: first["state"].get(k) for k in ("particles", "clumps", "sand", "balls_per_stone",
-                                               "porosity", "coordination", "unbalanced_ratio")}
+                                               "porosity", "coordination", "unbalanced_ratio",
+                                               "sand_under_sleeper", "sand_bearing_share")}
     out = {"campaign": path.name, "sleeper": str(sleeper), "passages": list(hist),
            "bed_kind": args.bed, "bed": bed,
            "config": dataclasses.asdict(cfg),
@@ -316,7 +317,9 @@ def format_result(out: dict) -> str:
     lines = [f"sleeper {out['sleeper']}, passages {', '.join(out['passages'])}, {out['bed_kind']} bed: "
              f"{b['particles']} particles ({b['clumps']} stones of {b['balls_per_stone']} balls, "
              f"{b['sand']} sand), porosity {b['porosity']:.3f}, coordination {b['coordination']:.2f}, "
-             f"unbalanced ratio {b['unbalanced_ratio']:.1e}",
+             f"unbalanced ratio {b['unbalanced_ratio']:.1e}"
+             + (f"; sand carries {100 * b['sand_bearing_share']:.0f} % of the sleeper's bearing"
+                if b.get("sand") and b.get("sand_bearing_share") is not None else ""),
              f"{'step':<22}{'displacement %':>15}{'accel. mean %':>15}{'RMSE mm':>10}"]
 
     def row(name, e):

@@ -53,9 +53,17 @@ Sand (Section 4.1, ``sand_content > 0``)
 ----------------------------------------
 The void volume ``V_v = n V`` below the bed top gives the sand count
 ``N = sand_content (1 - n_sand) V_v / v_grain``, grains of 0.2-0.8 mm
-times ``sand_cg`` (coarse-graining factor).  They are poured in 10 equal
-batches over the footprint, each settled to ``settle_ratio``, then a top
-layer ``sand_top_m`` thick falls on the bed.  Sand: density 2650 kg/m^3,
+times ``sand_cg`` (coarse-graining factor).  The track is there before the
+sand: it blows in over a tamped bed with its sleepers laid, so the sleeper
+is laid and settled first and the sand is poured over the crib (from the
+sleeper's side face to the slice's end), in 10 equal batches each settled
+to ``settle_ratio``, then a top layer ``sand_top_m`` thick over the crib.
+It reaches the stones under the sleeper only through the voids
+(``sand_under_sleeper`` in the state counts the grains that did).  Sand
+poured over the whole footprint before the sleeper was laid left the
+sleeper on a layer of sand, the softest element of the bed: on the sandy
+campaign the bed swung 0.47 mm between wheel and mid-bogie against the
+measured 0.15 mm, where the paper's sand stiffens the bed.  Sand: density 2650 kg/m^3,
 ``mu = 0.65`` (Table 4) and the Eq. 13-14 stiffness at the grains' own size,
 ``k_n = pi r^2 E_c / (R_A + R_B) = pi r E_c / 2`` with ``r = R_A = R_B``
 half the mean enlarged diameter, ``k_s = k_n / k*``, ``E_c = 1e8 Pa``,
@@ -236,6 +244,9 @@ class BedConfig:
         if self.sand_content == 0:
             for k in [k for k in d if k.startswith("sand_") and k != "sand_content"]:
                 d.pop(k)
+        else:
+            # sand poured over the crib after the sleeper is laid (was: under it)
+            d["sand_fill"] = "crib"
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -406,22 +417,24 @@ def _stack(cfg, half, rng):
     return pos, flips[rng.integers(0, 4, n)]
 
 
-def _place(cfg, radii, z0, rng, fill=0.35):
+def _place(cfg, radii, z0, rng, fill=0.35, y_range=None):
     """Random non-overlapping centres for bounding spheres ``radii`` (m) inside
-    the region from ``z0`` up, the column sized for a packing fraction ``fill``."""
+    the region from ``z0`` up (and within ``y_range``, m, when given), the
+    column sized for a packing fraction ``fill``."""
     from dem_core.packing import random_nonoverlapping
 
     x0, x1 = cfg.x_range
+    y0, y1 = (0.0, cfg.length_y_m) if y_range is None else y_range
     rmax = float(np.max(radii))
-    if min(x1 - x0, cfg.length_y_m) < 2.05 * rmax:
-        raise InputError(f"the region ({x1 - x0:.3f} x {cfg.length_y_m:.3f} m) is narrower than "
+    if min(x1 - x0, y1 - y0) < 2.05 * rmax:
+        raise InputError(f"the region ({x1 - x0:.3f} x {y1 - y0:.3f} m) is narrower than "
                          f"one stone ({2 * rmax:.3f} m); use a smaller grading scale or a wider part",
                          key="part_width_m")
     vol = float(np.sum(4.0 / 3.0 * math.pi * np.asarray(radii) ** 3))
-    h = vol / (fill * cfg.plan_area_at(cfg.depth_m))
+    h = vol / (fill * cfg.plan_area_at(cfg.depth_m) * (y1 - y0) / cfg.length_y_m)
     for _ in range(6):
-        lo = np.array([x0 + 1e-4, 1e-4, z0 + 1e-4])
-        hi = np.array([x1 - 1e-4, cfg.length_y_m - 1e-4, z0 + h + 2 * rmax])
+        lo = np.array([x0 + 1e-4, y0 + 1e-4, z0 + 1e-4])
+        hi = np.array([x1 - 1e-4, y1 - 1e-4, z0 + h + 2 * rmax])
         try:
             pos = random_nonoverlapping(lo, hi, radii, seed=int(rng.integers(1 << 30)), max_tries=400)
         except Exception:
@@ -488,12 +501,13 @@ def build_bed(cfg: BedConfig, *, progress: bool = False):
     _settle(sim, cfg, dt, 0.5 * cfg.settle_max_s, progress, "deposited")
     _set_ballast_friction(sim, mats, cfg, cfg.mu)
     _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "compacted")
-    if cfg.sand_content > 0:
-        fill_sand(sim, cfg, mats, dt, progress)
-        # the lightest grains on their own springs set the step from here on
-        dt = min(dt, 0.3 * sim.critical_timestep())
     sleeper = _lay_sleeper(sim, cfg, mats)
     ratio = _settle(sim, cfg, dt, 0.25 * cfg.settle_max_s, progress, "sleeper laid")
+    if cfg.sand_content > 0:
+        # the track is built before the sand blows in: it falls into the
+        # cribs, not between the sleeper and the stones it was tamped on
+        ratio = fill_sand(sim, cfg, mats, dt, progress)
+        dt = min(dt, 0.3 * sim.critical_timestep())
     state = bed_state(sim, cfg)
     state["unbalanced_ratio"] = float(ratio)
     state["wall_time_build_s"] = _time.perf_counter() - wall0
@@ -530,24 +544,31 @@ def _sand_count(cfg, void_m3):
 
 
 def fill_sand(sim, cfg, mats, dt, progress=False):
-    """Fill the voids with sand as the paper does (10 batches, then a top layer)."""
+    """Fill the voids with sand as the paper does (10 batches, then a top
+    layer), poured over the crib: the open ballast between the laid sleeper
+    and the next (``y`` from the sleeper's side face to the slice's end).
+    Grains reach the stones under the sleeper only through the voids.
+    Returns the last unbalanced-force ratio."""
     st = bed_state(sim, cfg)
     void = st["porosity"] * cfg.volume_m3
     n = _sand_count(cfg, void)
     d0, d1 = (cfg.sand_cg * d for d in SAND_D_M)
-    area = cfg.plan_area_at(cfg.depth_m)
+    crib = (0.5 * cfg.sleeper_width_m + 0.5 * d1 + 1e-4, cfg.length_y_m)
+    area = cfg.plan_area_at(cfg.depth_m) * (crib[1] - crib[0]) / cfg.length_y_m
     n_top = int(round(cfg.sand_top_m * area * (1 - cfg.sand_porosity) / (math.pi / 6 * (0.5 * (d0 + d1)) ** 3)))
     rng = np.random.default_rng(cfg.seed + 7)
     batches = [n // cfg.sand_batches + (k < n % cfg.sand_batches) for k in range(cfg.sand_batches)]
+    ratio = math.inf
     for k, m in enumerate(batches + [n_top]):
         if m == 0:
             continue
         top = float(np.max(sim.positions[:, 2] + sim.radii))
         r = rng.uniform(0.5 * d0, 0.5 * d1, m)
-        sim.add_spheres(_place(cfg, r, top + d1, rng), r, material=mats["sand"])
+        sim.add_spheres(_place(cfg, r, top + d1, rng, y_range=crib), r, material=mats["sand"])
         what = f"sand batch {k + 1}/{len(batches)}" if k < len(batches) else "sand top layer"
-        _settle(sim, cfg, min(dt, 0.3 * sim.critical_timestep()), cfg.settle_max_s / 8,
-                progress, what)
+        ratio = _settle(sim, cfg, min(dt, 0.3 * sim.critical_timestep()), cfg.settle_max_s / 8,
+                        progress, what)
+    return ratio
 
 
 # -------------------------------------------------------------------- state
@@ -559,7 +580,10 @@ def bed_state(sim, cfg: BedConfig, samples: int = 40000) -> dict:
     window that lie in no ballast ball, ``n = 1 - V_solid/V`` (sand counts
     as void: it fills the ballast's voids).  Coordination: distinct stones
     in contact with each stone, mean over the stones whose centre lies in
-    the window.
+    the window.  Sand: ``sand_under_sleeper`` grains with their centre in
+    the sleeper's footprint, ``sand_bearing_share`` the fraction of the
+    sleeper's downward contact force that sand grains carry (None without
+    a bearing sleeper).
     """
     from scipy.spatial import cKDTree
 
@@ -588,16 +612,29 @@ def bed_state(sim, cfg: BedConfig, samples: int = 40000) -> dict:
     idx = np.atleast_2d(idx)
     solid = np.any(dist < rs[np.minimum(idx, len(rs) - 1)], axis=1)
     porosity = 1.0 - float(np.mean(solid)) if len(p) else math.nan
-    c = sim.contacts()
-    bi, bj = body[c["i"]], body[c["j"]]
+    c = sim.contacts(include_walls=True)
+    bi, bj = body[c["i"]], np.where(c["j"] >= 0, body[np.maximum(c["j"], 0)], -1)
     m = (bi >= 0) & (bj >= 0) & (bi != bj)
     pairs = np.unique(np.sort(np.stack([bi[m], bj[m]], axis=1), axis=1), axis=0)
     n_st = sim.n_clumps
     coord = np.bincount(pairs.ravel(), minlength=n_st) if len(pairs) else np.zeros(n_st, int)
     inner = np.all((cx > lo_w) & (cx < hi_w), axis=1)
     sel = coord[inner] if np.any(inner) else coord
+    sx0, sx1 = cfg.sleeper_x_range
+    sand = body < 0
+    under = sand & (x[:, 1] < 0.5 * cfg.sleeper_width_m) & (x[:, 0] > sx0) & (x[:, 0] < sx1)
+    # the share of the sleeper's bearing force that sand grains carry
+    bearing = None
+    sleepers = [w.index for w in sim.walls if getattr(w, "sim", None) is sim]
+    if sleepers:
+        on = c["j"] == -1 - sleepers[0]
+        down = -(c["normal_force"][on, 2] + c["shear_force"][on, 2])
+        if np.sum(down) > 0:
+            bearing = float(np.sum(down[sand[c["i"][on]]]) / np.sum(down))
     return {"particles": int(sim.n_spheres), "clumps": int(n_st),
-            "sand": int(np.sum(body < 0)), "balls_per_stone": int(cfg.balls),
+            "sand": int(np.sum(sand)), "sand_under_sleeper": int(np.sum(under)),
+            "sand_bearing_share": bearing,
+            "balls_per_stone": int(cfg.balls),
             "porosity": porosity, "coordination": float(np.mean(sel)),
             "coordination_max": int(np.max(sel)) if len(sel) else 0,
             "bed_top_m": top, "unbalanced_ratio": float(sim.unbalanced_force_ratio())}
