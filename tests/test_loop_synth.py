@@ -197,3 +197,16 @@ def test_whole_way_through_the_field_format(tmp_path):
     assert j["accepted"][0]["params"]["gap_mm"] == pytest.approx(0.5, rel=0.1)
     assert j["rmse_after_mm"] < 0.2 * j["rmse_before_mm"]
     assert "data:image/png;base64," in page.read_text()
+
+
+def test_loads_are_refined_again_after_a_void_is_accepted(tmp_path):
+    """The axle loads are estimated on the track without the void; with the
+    void accepted they are refined again until they settle.  Refined once,
+    they left 2-3.5 um RMS on every sleeper, nearly as much at sleeper 1 as beside
+    the void, which a per-sleeper stiffness profile of ratios 0.99-1.004
+    then took (10 passages of this campaign)."""
+    res = campaign("clean", [{"effect": "voided_sleeper", "sleeper": "4", "gap_mm": 0.5}], 5, n_passages=6)
+    r, j = loop(res, tmp_path)
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [("voided_sleeper", {"sleeper": "4", "side": "both"})]
+    assert j["accepted"][0]["params"]["gap_mm"] == pytest.approx(0.5, rel=0.02)
+    assert j["rmse_after_effects_mm"] < 1.7 * j["noise_floor_mm"]

@@ -610,8 +610,15 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
                                  "cv_gain": gain, "reason": "cross-validation"})
                 continue
             if not data.loads_known:
-                refine_loads(model, fj.theta, effs, iterations=1)
-            if effects or not data.loads_known:
+                # the loads were refined on a model without the effect: they
+                # and the model are alternated again until the loads settle
+                for _ in range(3):
+                    change = refine_loads(model, fj.theta, effs, iterations=1)
+                    fj = fit_theta(model, effs, fj.theta, list(range(fj.theta.size)), P, max_nfev=30,
+                                   want_cov=True)
+                    if change < 2e-3:
+                        break
+            elif effects:
                 fj = fit_theta(model, effs, fj.theta, list(range(fj.theta.size)), P, max_nfev=30, want_cov=True)
             sl = model.layout(effs)[-1]
             Rn, _ = model.residuals(fj.theta, effs, P)
