@@ -582,7 +582,7 @@ def bed_state(sim, cfg: BedConfig, samples: int = 40000) -> dict:
     in contact with each stone, mean over the stones whose centre lies in
     the window.  Sand: ``sand_under_sleeper`` grains with their centre in
     the sleeper's footprint, ``sand_bearing_share`` the fraction of the
-    sleeper's downward contact force that sand grains carry (None without
+    normal force on the sleeper's base that sand grains carry (None without
     a bearing sleeper).
     """
     from scipy.spatial import cKDTree
@@ -623,12 +623,14 @@ def bed_state(sim, cfg: BedConfig, samples: int = 40000) -> dict:
     sx0, sx1 = cfg.sleeper_x_range
     sand = body < 0
     under = sand & (x[:, 1] < 0.5 * cfg.sleeper_width_m) & (x[:, 0] > sx0) & (x[:, 0] < sx1)
-    # the share of the sleeper's bearing force that sand grains carry
+    # the share of the sleeper's bearing that sand grains carry: the normal
+    # forces on its base (the side faces' normals are horizontal, and the
+    # friction of the crib's sand on them is not bearing)
     bearing = None
     sleepers = [w.index for w in sim.walls if getattr(w, "sim", None) is sim]
     if sleepers:
         on = c["j"] == -1 - sleepers[0]
-        down = -(c["normal_force"][on, 2] + c["shear_force"][on, 2])
+        down = -c["normal_force"][on, 2]
         if np.sum(down) > 0:
             bearing = float(np.sum(down[sand[c["i"][on]]]) / np.sum(down))
     return {"particles": int(sim.n_spheres), "clumps": int(n_st),
