@@ -108,25 +108,26 @@ def test_sand_share_of_the_sleepers_bearing_counts_its_base_only():
     """``sand_bearing_share``: the sand's part of the normal force on the
     sleeper's base.  A stone carries 30 N and a grain 10 N under the base; a
     crib grain against the side face (horizontal normal, its friction
-    vertical) bears nothing: 10 / 40."""
+    vertical) and a grain spilled onto its top (pushed up) bear nothing:
+    10 / 40."""
     from types import SimpleNamespace
 
     cfg = dataclasses.replace(TINY, sand_content=0.5)
     yb = 0.5 * cfg.sleeper_width_m
     xm = 0.5 * sum(cfg.sleeper_x_range)
-    x = np.array([[xm, 0.02, 0.03], [xm + 0.02, 0.03, 0.03], [xm, yb + 0.004, 0.07]])
-    z = np.zeros(3)
-    contacts = {"i": np.array([0, 1, 2]), "j": np.array([-1 - 5] * 3),
-                "normal_force": np.array([[0, 0, -30.0], [0, 0, -10.0], [0, 4.0, 0]]),
-                "shear_force": np.array([[1.0, 0, 0], [0, 0.5, 0], [0, 0, -5.0]]),
+    x = np.array([[xm, 0.02, 0.03], [xm + 0.02, 0.03, 0.03], [xm, yb + 0.004, 0.07], [xm, 0.02, 0.3]])
+    z = np.zeros(4)
+    contacts = {"i": np.array([0, 1, 2, 3]), "j": np.array([-1 - 5] * 4),
+                "normal_force": np.array([[0, 0, -30.0], [0, 0, -10.0], [0, 4.0, 0], [0, 0, 3.0]]),
+                "shear_force": np.array([[1.0, 0, 0], [0, 0.5, 0], [0, 0, -5.0], [0, 0, 0]]),
                 "point": x, "overlap": z}
-    sim = SimpleNamespace(positions=x, radii=np.array([0.02, 0.004, 0.004]),
-                          clump_ids=np.array([0, -1, -1]), clump_positions=x[:1], n_clumps=1, n_spheres=3,
+    sim = SimpleNamespace(positions=x, radii=np.array([0.02, 0.004, 0.004, 0.004]),
+                          clump_ids=np.array([0, -1, -1, -1]), clump_positions=x[:1], n_clumps=1, n_spheres=4,
                           contacts=lambda include_walls=False: contacts,
                           unbalanced_force_ratio=lambda: 0.0)
     sim.walls = [SimpleNamespace(), SimpleNamespace(sim=sim, index=5)]
     st = bed_state(sim, cfg, samples=200)
-    assert st["sand"] == 2 and st["sand_under_sleeper"] == 1
+    assert st["sand"] == 3 and st["sand_under_sleeper"] == 2
     assert st["sand_bearing_share"] == pytest.approx(0.25)
     sim.walls = sim.walls[:1]
     assert bed_state(sim, cfg, samples=200)["sand_bearing_share"] is None

@@ -318,7 +318,7 @@ def format_result(out: dict) -> str:
              f"{b['particles']} particles ({b['clumps']} stones of {b['balls_per_stone']} balls, "
              f"{b['sand']} sand), porosity {b['porosity']:.3f}, coordination {b['coordination']:.2f}, "
              f"unbalanced ratio {b['unbalanced_ratio']:.1e}"
-             + (f"; sand carries {100 * b['sand_bearing_share']:.0f} % of the sleeper's bearing"
+             + (f"; sand carries {100 * b['sand_bearing_share']:.1f} % of the sleeper's bearing"
                 if b.get("sand") and b.get("sand_bearing_share") is not None else ""),
              f"{'step':<22}{'displacement %':>15}{'accel. mean %':>15}{'RMSE mm':>10}"]
 

@@ -624,13 +624,14 @@ def bed_state(sim, cfg: BedConfig, samples: int = 40000) -> dict:
     sand = body < 0
     under = sand & (x[:, 1] < 0.5 * cfg.sleeper_width_m) & (x[:, 0] > sx0) & (x[:, 0] < sx1)
     # the share of the sleeper's bearing that sand grains carry: the normal
-    # forces on its base (the side faces' normals are horizontal, and the
-    # friction of the crib's sand on them is not bearing)
+    # forces that push grains and stones down, i.e. on its base (the side
+    # faces' normals are horizontal, and the friction of the crib's sand on
+    # them is not bearing; sand spilled onto a settled sleeper's top loads it)
     bearing = None
     sleepers = [w.index for w in sim.walls if getattr(w, "sim", None) is sim]
     if sleepers:
         on = c["j"] == -1 - sleepers[0]
-        down = -c["normal_force"][on, 2]
+        down = np.maximum(-c["normal_force"][on, 2], 0.0)
         if np.sum(down) > 0:
             bearing = float(np.sum(down[sand[c["i"][on]]]) / np.sum(down))
     return {"particles": int(sim.n_spheres), "clumps": int(n_st),
