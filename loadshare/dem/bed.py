@@ -558,7 +558,7 @@ def fill_sand(sim, cfg, mats, dt, progress=False):
     n_top = int(round(cfg.sand_top_m * area * (1 - cfg.sand_porosity) / (math.pi / 6 * (0.5 * (d0 + d1)) ** 3)))
     rng = np.random.default_rng(cfg.seed + 7)
     batches = [n // cfg.sand_batches + (k < n % cfg.sand_batches) for k in range(cfg.sand_batches)]
-    ratio = math.inf
+    ratio = float(sim.unbalanced_force_ratio())
     for k, m in enumerate(batches + [n_top]):
         if m == 0:
             continue
