@@ -128,3 +128,34 @@ def test_long_wave_roughness_through_the_field_path(tmp_path):
     assert "dynamic wheel load" in j["verdict"]
     # the locomotive's axles stand out against the static model, not against the dynamic load
     assert j["unexplained"] == []
+
+
+def test_a_common_lean_taken_into_the_zero_levels_is_given_back():
+    """Every wheel of the campaign leans 1 % to one rail (e = 0.02, below a
+    track effect) and the static model's zero levels took that in: the
+    transducers read a step where no wheel is.  Profiled again with the
+    fluctuation in place, the zero levels give it back, and a left-out
+    transducer is predicted to near the noise there too."""
+    data = campaign(seed=8, n_passages=3)
+    m = LoopModel(data)
+    theta = np.r_[np.log(K0), np.log(KPAD), C0]
+    rng = np.random.default_rng(9)
+    infl = m.axle_influence(theta, [])
+    R = []
+    for p in data.passages:
+        _, U = m.axle_columns(infl, p)
+        r = NOISE * rng.standard_normal(p.y.shape)
+        for u in U:
+            if u is not None:
+                r += 0.02 * u
+        R.append(r)
+    zero = np.mean(np.concatenate(R), axis=0)
+    assert np.max(np.abs(zero)) > 0.5 * NOISE
+    R = [r - zero for r in R]
+    kept = estimate(m, theta, [], data.passages, R, NOISE, zero_rounds=0)
+    given = estimate(m, theta, [], data.passages, R, NOISE)
+    assert given.rmse_heldout_m < 1.15 * NOISE
+    assert kept.rmse_heldout_m > 1.1 * given.rmse_heldout_m
+    quiet = [np.all(~np.isfinite(pl.b), axis=1) for pl in given.passages]
+    far = np.concatenate([pl.heldout[q] for pl, q in zip(given.passages, quiet)])
+    assert far.size > 100 and np.sqrt(np.nanmean(far**2)) < 1.2 * NOISE

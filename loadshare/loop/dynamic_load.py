@@ -44,6 +44,14 @@ parameters would flatter.  Two further checks need nothing of the fit:
   reaction at a loaded sleeper departs from the static model (a load cell
   is no input of the estimate).
 
+The transducers' zero levels were profiled by the static model, without
+the fluctuation; what every wheel of the campaign carries alike (the
+trains' common lean to one rail, below what the loop accepts as a
+``lateral_imbalance`` of the track) went into them, and shows as a step
+where no wheel is.  So they are profiled again with the fluctuation in
+place, ``z_c <- z_c + mean_t(r_c - X_c beta)`` (``zero_rounds`` times, each
+transducer from its own record, so the held-out figure stays honest).
+
 Impacts (a wheel flat) are a dynamic wheel load too; they are located by
 :mod:`loadshare.loop.impacts`, and appear here as large ``b`` and ``e`` on
 that wheel.  Units: metres and newtons; ``b``, ``e`` and ``sigma``
@@ -171,7 +179,7 @@ def _ridge(X, r, mask, lam):
 
 
 def estimate(model, theta, effects, passages, residuals, noise_floor_m, *, sigmas=SIGMA_GRID, bin_m=0.1,
-             progress=None) -> DynamicLoad:
+             zero_rounds=2, progress=None) -> DynamicLoad:
     """Dynamic wheel loads of every passage from the residuals of a fitted
     model (``residuals`` per passage, (n_t, n_channels) [m], zero levels and
     timing shifts applied), ``sigma`` by leave-one-channel-out
@@ -195,27 +203,40 @@ def estimate(model, theta, effects, passages, residuals, noise_floor_m, *, sigma
         shifts.append(shift)
         if progress:
             progress()
-    cv = []
-    for s in sigmas:
-        lam = (noise_floor_m / s) ** 2
-        ss = n = 0.0
+    zero = np.zeros(designs[0][1].shape[1]) if designs else np.zeros(0)
+    for _ in range(1 + int(zero_rounds)):
+        cv = []
+        for s in sigmas:
+            ss = n = 0.0
+            for p, r, X, idx in designs:
+                if X is None:
+                    continue
+                mask = np.isfinite(r)
+                _, _, loo, _ = _ridge(X, r - zero, mask, (noise_floor_m / s) ** 2)
+                ss += float(np.nansum(loo**2))
+                n += int(mask.sum())
+            cv.append((float(s), float(np.sqrt(ss / n)) if n else float("nan")))
+        best = min(cv, key=lambda c: c[1] if np.isfinite(c[1]) else np.inf)[0]
+        lam = (noise_floor_m / best) ** 2
+        # the zero levels were profiled on a model without the dynamic load:
+        # what every wheel carries alike (a train's common lean to one rail)
+        # went into them and shows where no wheel is; profiled again with the
+        # fluctuation in place, from the transducer's own record
+        tot, cnt = np.zeros_like(zero), np.zeros_like(zero)
         for p, r, X, idx in designs:
-            if X is None:
-                continue
             mask = np.isfinite(r)
-            _, _, loo, _ = _ridge(X, r, mask, lam)
-            ss += float(np.nansum(loo**2))
-            n += int(mask.sum())
-        cv.append((float(s), float(np.sqrt(ss / n)) if n else float("nan")))
-    best = min(cv, key=lambda c: c[1] if np.isfinite(c[1]) else np.inf)[0]
-    lam = (noise_floor_m / best) ** 2
-    out, before, fitted, held, dof, n_s = [], [], [], [], 0.0, 0
+            fit = r - zero if X is None else _ridge(X, r - zero, mask, lam)[1]
+            tot += np.nansum(fit, axis=0)
+            cnt += mask.sum(axis=0)
+        zero = zero + tot / np.maximum(cnt, 1)
+    before = [r[np.isfinite(r)] for _, r, _, _ in designs]
+    designs = [(p, r - zero, X, idx) for p, r, X, idx in designs]
+    out, fitted, held, dof, n_s = [], [], [], 0.0, 0
     xb, vb = [], []
     for (p, r, X, idx), shift in zip(designs, shifts):
         n_t, n_a = r.shape[0], p.load_N.size
         b = np.full((n_t, n_a), np.nan)
         e = np.full((n_t, n_a), np.nan)
-        before.append(r[np.isfinite(r)])
         if X is None:
             fitted.append(r[np.isfinite(r)])
             held.append(r[np.isfinite(r)])
