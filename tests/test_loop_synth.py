@@ -81,6 +81,10 @@ def test_one_effect_at_a_time(effect, where, key, value, tol, tmp_path):
     assert j["accepted"][0]["params"][key] == pytest.approx(value, abs=tol)
     clocks = j["clocks"]
     assert clocks["reference"]["channels"] == ["CPL4", "CPR4"]
+    # the accelerometers log on a clock of their own (modC), which no effect moved
+    assert len(clocks["accelerometers"]) == 2
+    for a in clocks["accelerometers"]:
+        assert a["range_ms"][0] <= 0.0 <= a["range_ms"][1] and not a["significant"], a
     if effect["effect"] == "time_offset":
         # referred to the rail-seat load clock (the loads log in modA): modB's files run 4 ms late,
         # modA's agree with it, within the range the unknown support damping leaves
@@ -95,6 +99,24 @@ def test_one_effect_at_a_time(effect, where, key, value, tol, tmp_path):
         assert not any(f["significant"] for f in clocks["files"])
     # the field path (estimated axle times and loads) leaves about 3 x the noise floor
     assert j["rmse_after_mm"] < 4.0 * j["noise_floor_mm"]
+
+
+def test_an_accelerometer_clock_is_referred_to_the_rail_seat_load(tmp_path):
+    """The accelerometers' module logs 6 ms late.  No displacement log moved,
+    so the loop accepts nothing; the clocks refer each accelerometer to the
+    rail-seat load clock through the sleeper's modelled acceleration, with
+    its chain's high-pass (0.35 Hz in the generator) fitted, not assumed."""
+    res = campaign("clean", [{"effect": "time_offset", "module": "modC", "offset_ms": 6.0}], 24,
+                   n_passages=3, n_wagons=1)
+    r, j = loop(res, tmp_path)
+    assert j["accepted"] == []
+    acc = j["clocks"]["accelerometers"]
+    assert {a["channel"] for a in acc} == {"CBA4L", "CBA4R"}
+    for a in acc:
+        lo, hi = a["range_ms"]
+        assert lo <= 6.0 <= hi and a["significant"], a
+        assert abs(a["offset_ms"] - 6.0) < 2.5, a
+        assert 0.0 < a["high_pass_hz"] <= 1.0
 
 
 def test_a_pair_of_effects(tmp_path):

@@ -40,9 +40,16 @@ DAMPING_TIME_BOUND_S`` the true offset lies in
     [offset_f - (D_max - D_m) - 3 se, offset_f + D_m + 3 se]         [s]
 
 which the result gives as ``range_ms``; a file is ``significant`` when the
-range excludes zero.  Accelerometers are not used as a clock: their
-high-pass filter and the impacts shift the phase of what the quasi-static
-model predicts.
+range excludes zero.  Accelerometers are not used as the reference:
+their high-pass filter and the impacts shift the phase of what the
+quasi-static model predicts.  They are referred to it: one logged with
+the rail-seat load is on the reference clock, one logged with
+displacement transducers carries their files' offset and range.  One on a
+clock of its own is fitted below 20 Hz, where the passage's acceleration
+is the quasi-static sleeper's, with its chain's high-pass in the model
+(:func:`acceleration_delay`), less the passage's timing shift and the
+load clock's ``r``; its range adds its own scatter (3 standard errors) to
+the load clock's.
 
 Units: seconds inside, milliseconds in the returned dict (``_ms``).
 """
@@ -55,6 +62,8 @@ MAX_DELAY_S = 0.1
 #: the largest support damping time c_b / k_b assumed for a ballasted track [s]:
 #: ~80 kN s/m per sleeper half on 40 MN/m, a soft bed with high damping
 DAMPING_TIME_BOUND_S = 2.0e-3
+#: first-order high-pass corners [Hz] an accelerometer chain is tried with (0: none)
+HIGH_PASS_CORNERS_HZ = (0.0, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 
 
 def load_delay(t, q, m, s0=0.0, iterations=8):
@@ -150,6 +159,18 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
         files.append({"file": f, "stream": stream_of[f], "fitted_offset_ms": 1e3 * delta, "offset_ms": 1e3 * off,
                       "range_ms": [1e3 * (off - lo_pad), 1e3 * (off + hi_pad)],
                       "significant": bool(off - lo_pad > 0 or off + hi_pad < 0)})
+    accelerometers = []
+    for ai, (name, st, label) in enumerate(data.accelerometers):
+        on = [f for f in files if f["stream"] == st]
+        row = {"channel": name, "stream": st}
+        if st == ref_stream:
+            row.update(offset_ms=0.0, range_ms=[0.0, 0.0], how="logged with the rail-seat load")
+        elif on:
+            off, span = combined_offset(on)
+            row.update(offset_ms=off, range_ms=span, how="logged with displacement transducers")
+        else:
+            row.update(_accelerometer_clock(model, passages, Wd, Y, R, zero, ai, label, r, lo_pad, hi_pad))
+        accelerometers.append(row)
     ref_names = [n for n, _, st in chans if st == ref_stream]
     ref_files = sorted({f for p in passages for f, (_, _, st) in zip(p.clock_files, chans) if st == ref_stream})
     return {"reference": {"quantity": "rail_seat_load", "stream": ref_stream, "channels": ref_names,
@@ -157,8 +178,100 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
             "reference_delay_ms": 1e3 * r, "reference_delay_sigma_ms": 1e3 * se,
             "damping_delay_ms": 1e3 * d_m, "damping_bound_ms": 1e3 * DAMPING_TIME_BOUND_S,
             "n_delays": int(lags.size),
-            "files": files, "per_passage": per_passage,
+            "files": files, "accelerometers": accelerometers, "per_passage": per_passage,
             "convention": "logged time of the displacement file = rail-seat load clock + offset_ms"}
+
+
+def _butter(t, y, fc, kind):
+    """Zero-phase 2nd-order Butterworth of a uniformly sampled ``y``."""
+    from scipy.signal import butter, sosfiltfilt
+
+    fs = 1.0 / float(np.median(np.diff(t)))
+    return sosfiltfilt(butter(2, fc, btype=kind, fs=fs, output="sos"), y)
+
+
+def acceleration_delay(t, a, w, *, band_hz=(0.0, 20.0), corners_hz=HIGH_PASS_CORNERS_HZ, iterations=8):
+    """Delay ``s`` [s] of an accelerometer against the model: ``a(t) ~ a0 +
+    b H_fc[w''](t - s)`` in the band ``band_hz`` (both zero-phase
+    band-limited, so the band adds no delay), ``w`` the model's sleeper
+    displacement [m] (``b`` of either sign: the ballast moves with the
+    sleeper, downward positive against an upward accelerometer).  ``H_fc``
+    is a first-order high-pass (causal, the sensor chain's own kind) of
+    corner ``fc`` from ``corners_hz`` (0: none), the one that fits best:
+    at ``f`` it leads by ``atan(fc / f) / (2 pi f)`` [s], a delay that
+    depends on the frequency, so it is told from a clock offset by the
+    passage's spread of frequencies.  Returns ``(s, b, sigma_s, fc)`` or
+    None."""
+    from scipy.signal import lfilter
+
+    ok = np.isfinite(a) & np.isfinite(w)
+    if ok.sum() < 50 or not np.all(ok[np.argmax(ok):len(ok) - np.argmax(ok[::-1])]):
+        return None
+    lo, hi = np.argmax(ok), len(ok) - np.argmax(ok[::-1])
+    t, a, w = t[lo:hi], a[lo:hi], w[lo:hi]
+    fs = 1.0 / float(np.median(np.diff(t)))
+    top = min(band_hz[1], 0.4 * fs)
+    acc = np.gradient(np.gradient(w, t), t)
+    af = _butter(t, a - np.mean(a), top, "lowpass")
+    best = None
+    for fc in corners_hz:
+        m = acc
+        if fc > 0:
+            # first-order high-pass, bilinear: y' + 2 pi fc y = x'
+            k = np.tan(np.pi * fc / fs)
+            m = lfilter([1.0 / (1 + k), -1.0 / (1 + k)], [1.0, (k - 1) / (1 + k)], acc)
+        mf = _butter(t, m, top, "lowpass")
+        s, fit = 0.0, None
+        for _ in range(iterations):
+            ms = np.interp(t - s, t, mf)
+            dms = np.gradient(ms, t)
+            X = np.column_stack([np.ones(t.size), ms])
+            coef, *_ = np.linalg.lstsq(X, af, rcond=None)
+            res = af - X @ coef
+            g = -coef[1] * dms
+            den = float(g @ g)
+            if den <= 0 or not np.isfinite(den):
+                break
+            ds = float(res @ g) / den
+            s += ds
+            if abs(s) > MAX_DELAY_S:
+                break
+            fit = (s, float(coef[1]), float(np.std(res) / np.sqrt(den)), float(fc), float(res @ res))
+            if abs(ds) < 1e-7:
+                break
+        if fit is not None and abs(fit[0]) <= MAX_DELAY_S and (best is None or fit[4] < best[4]):
+            best = fit
+    return None if best is None else best[:4]
+
+
+def _accelerometer_clock(model, passages, Wd, Y, R, zero, ai, label, r, lo_pad, hi_pad) -> dict:
+    """An accelerometer on a clock of its own against the rail-seat load
+    clock: per passage its delay against the damped model (the ballast
+    moves with the sleeper the displacement transducers see), less the
+    passage's timing shift, less the load clock's ``r``."""
+    if label is None:
+        return {"offset_ms": None, "range_ms": None, "how": "not referred: at no instrumented sleeper"}
+    k = model.sleeper_index(label)
+    lags, corners = [], []
+    for p, W, m, res in zip(passages, Wd, Y, R):
+        if p.acc_y is None:
+            continue
+        tau, _ = model.timing_shift(p, m, res - zero[None, :])
+        fit = acceleration_delay(p.t, p.acc_y[:, ai], W[:, k])
+        if fit is not None:
+            lags.append(fit[0] - tau)
+            corners.append(fit[3])
+    if len(lags) < 2:
+        return {"offset_ms": None, "range_ms": None, "how": "not referred: no passage fits"}
+    lags = np.asarray(lags)
+    off = float(np.median(lags)) - r
+    se = float(np.std(lags, ddof=1) / np.sqrt(lags.size))
+    span = [off - lo_pad - 3 * se, off + hi_pad + 3 * se]
+    return {"offset_ms": 1e3 * off, "range_ms": [1e3 * v for v in span],
+            "significant": bool(span[0] > 0 or span[1] < 0),
+            "high_pass_hz": float(np.median(corners)), "n_passages": int(lags.size),
+            "how": "its own clock: a(t) ~ a0 + b H_fc[w''](t - s) against the model's sleeper, "
+                   "below 20 Hz, the high-pass corner fc fitted"}
 
 
 def combined_offset(files) -> tuple[float, list]:

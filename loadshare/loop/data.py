@@ -80,6 +80,9 @@ class PassageData:
     clock_y: np.ndarray | None = None
     #: the log file holding each of those channels' samples of this passage
     clock_files: list = field(default_factory=list)
+    #: the accelerometers of ``LoopData.accelerometers`` block-averaged onto
+    #: ``t`` (n_samples, n_acc) [m/s^2], NaN where missing
+    acc_y: np.ndarray | None = None
     #: each axle's split of its load between the wheels, ``Q_L,R = Q_j (1 +- e_j) / 2``
     #: (estimated with the loads, :func:`loadshare.loop.baseline.refine_loads`); ``None``: even
     wheel_split: np.ndarray | None = None
@@ -120,6 +123,8 @@ class LoopData:
     clock_channels: list = field(default_factory=list)
     #: the rail seat (``L``/``R``, or ``C`` where not given) of each of them
     clock_sides: list = field(default_factory=list)
+    #: the accelerometers: (name, stream, sleeper label or None) each
+    accelerometers: list = field(default_factory=list)
 
     @property
     def channel_names(self) -> list:
@@ -387,6 +392,9 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
                 if row["quantity"] == "rail_seat_load" and str(row["sleeper"]) in labels]
     clock = [(str(name), str(row["sleeper"]), str(row.get("stream", ""))) for name, row in is_clock]
     clock_sides = [str(row.get("side", "C")) for _, row in is_clock]
+    accelerometers = [(str(name), str(row.get("stream", "")),
+                       str(row["sleeper"]) if str(row["sleeper"]) in labels else None)
+                      for name, row in aux.iterrows() if row["quantity"] == "acceleration"]
     aux = [(str(name), float(row["x_m"])) for name, row in aux.iterrows() if np.isfinite(float(row["x_m"]))]
     for _, _, stream in clock:
         spans.setdefault(stream, _file_spans(tree, stream))
@@ -411,6 +419,9 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
         clock_y = np.full((n, len(clock)), np.nan)
         for ci, (name, _, _) in enumerate(clock):
             clock_y[:, ci] = block_average(*wins[name], t0, rate_hz, n)
+        acc_y = np.full((n, len(accelerometers)), np.nan)
+        for ci, (name, _, _) in enumerate(accelerometers):
+            acc_y[:, ci] = block_average(*wins[name], t0, rate_hz, n)
         lay = p.layout
         out.append(PassageData(
             name=str(p.passage), t=t, y=y,
@@ -418,11 +429,11 @@ def from_tree(tree, *, rate_hz=100.0, pre_s=1.0, post_s=1.0, margin_m=6.0, passa
             load_N=np.asarray(p.axle_load_N, float), direction=int(p.direction), speed_mps=float(p.speed_mps),
             axle_vehicle=np.asarray(lay.vehicle_index), axle_in_vehicle=_rank_in_group(lay.vehicle_index),
             files=[_file_at(spans[c.stream], 0.5 * (t0 + t1)) for c in channels],
-            vehicle_names=list(lay.vehicle), impact=impact, clock_y=clock_y,
+            vehicle_names=list(lay.vehicle), impact=impact, clock_y=clock_y, acc_y=acc_y,
             clock_files=[_file_at(spans[st], 0.5 * (t0 + t1)) for _, _, st in clock]))
     return LoopData(channels, out, labels, sx, spacing, EI, rate_hz, length, gauge + 0.07,
                     source=str(attrs.get("campaign_id", "")), aux_channels=[a for a, _ in aux],
-                    clock_channels=clock, clock_sides=clock_sides)
+                    clock_channels=clock, clock_sides=clock_sides, accelerometers=accelerometers)
 
 
 def _rank_in_group(group):
