@@ -62,3 +62,36 @@ def test_a_stopping_train_does_not_reverse():
     m = TrainMotion(at, X_SLEEPERS, 1, 5.0)
     x = m.positions(np.linspace(0.0, 60.0, 2000))
     assert np.all(np.diff(x[:, 0]) >= 0)
+
+
+def test_a_passage_timing_shift_and_stretch_are_profiled():
+    """The residual is taken after each passage's timing nuisance: a record
+    that runs 1.5 ms late and 0.04 % slow against the axle times (the
+    finder's speed off by that much) gives back both, and leaves a residual
+    twenty times smaller than the one it started from; a shift alone cannot."""
+    from types import SimpleNamespace
+
+    from loadshare.loop.model import LoopModel
+
+    t = np.arange(0.0, 20.0, 0.01)
+    # ten axles' influence lines at two transducers
+    centres = np.linspace(2.0, 18.0, 10)
+
+    def m(tt):
+        g = np.exp(-0.5 * ((tt[:, None] - centres[None, :]) / 0.08) ** 2).sum(1)
+        return 1e-3 * np.column_stack([g, 0.6 * g])
+
+    tau, kappa = 1.5e-3, 4e-4
+    y = m(t - tau - kappa * (t - t.mean()))
+    r = y - m(t)
+    p = SimpleNamespace(t=t)
+    got_tau, got_kappa, dm = LoopModel.timing_fit(p, m(t), r)
+    assert got_tau == pytest.approx(tau, rel=0.03)
+    assert got_kappa == pytest.approx(kappa, rel=0.03)
+    left = r + (got_tau + got_kappa * (t - t.mean()))[:, None] * dm
+    # one linearised step: what is left is second order in the 5 ms at the ends
+    assert np.sqrt(np.mean(left**2)) < 0.05 * np.sqrt(np.mean(r**2))
+    # a shift alone leaves the stretch
+    only, _ = LoopModel.timing_shift(p, m(t), r)
+    shifted = r + only * dm
+    assert np.sqrt(np.mean(shifted**2)) > 0.5 * np.sqrt(np.mean(r**2))

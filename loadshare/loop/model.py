@@ -448,10 +448,12 @@ class LoopModel:
         ``timing``, one timing correction per passage.
 
         The axle times of a passage are estimates (from the logs, or a crew
-        clock), so each passage carries a nuisance time shift ``tau_p``:
-        ``y(t) ~ m(t - tau_p)``, profiled by one linearised step,
-        ``tau_p = -<r, m'> / <m', m'>``, ``r <- r + tau_p m'``.  A clock offset
-        is therefore only ever seen *relative* to the other channels.
+        clock), so each passage carries a nuisance time shift ``tau_p`` and
+        a stretch ``kappa_p`` (an error of the speed the axles were spaced
+        with): ``y(t) ~ m(t - tau_p - kappa_p (t - t_c))``, profiled by one
+        linearised least-squares step (:meth:`timing_fit`), ``r <- r +
+        (tau_p + kappa_p (t - t_c)) m'``.  A clock offset is therefore only
+        ever seen *relative* to the other channels.
 
         Returns (list of residual arrays, offsets)."""
         Y = self.predict(theta, effects, passages, sleeper_cache)
@@ -461,25 +463,48 @@ class LoopModel:
         R = [r - offsets[None, :] for r in R]
         if timing:
             for i, (p, m, r) in enumerate(zip(passages, Y, R)):
-                tau, dm = self.timing_shift(p, m, r)
-                if tau:
-                    R[i] = r + tau * dm
+                tau, kappa, dm = self.timing_fit(p, m, r)
+                if tau or kappa:
+                    R[i] = r + (tau + kappa * (p.t - p.t.mean()))[:, None] * dm
         return R, offsets
 
     @staticmethod
-    def timing_shift(passage, m, r):
-        """The passage's nuisance time shift ``tau_p`` [s] (``y(t) ~ m(t -
-        tau_p)``, one linearised step, see :meth:`residuals`) from the model
-        ``m`` and the residual ``r`` before it, and ``m'``."""
+    def timing_fit(passage, m, r):
+        """The passage's nuisance timing [s, -]: a shift ``tau_p`` and a
+        stretch ``kappa_p`` about the window's middle ``t_c``,
+
+            y(t) ~ m(t - tau_p - kappa_p (t - t_c)),
+
+        by one linearised least-squares step on ``m'`` and ``(t - t_c) m'``
+        from the residual ``r`` before it; returns ``(tau_p, kappa_p, m')``.
+        The shift is the passage's clock against the axle times; the
+        stretch is an error of the speed the axle times were placed with:
+        the passage finder spaces a train's axles by its speed, so 0.04 %
+        (a clock 4 ms off on three of seven sleepers bends the speed that
+        much) moves the first and last axles of a 20 s train 4 ms apart,
+        which one shift cannot follow."""
         if m.shape[0] < 3:
-            return 0.0, None
+            return 0.0, 0.0, None
         dm = np.gradient(m, passage.t, axis=0)
         ok = np.isfinite(r)
+        tc = (passage.t - passage.t.mean())[:, None] * np.ones((1, m.shape[1]))
         a = dm[ok]
-        den = float(np.einsum("i,i->", a, a))
-        if den <= 0:
-            return 0.0, dm
-        return -float(np.einsum("i,i->", r[ok], a)) / den, dm
+        b = tc[ok] * a
+        G = np.array([[a @ a, a @ b], [a @ b, b @ b]])
+        h = -np.array([r[ok] @ a, r[ok] @ b])
+        if not (G[0, 0] > 0):
+            return 0.0, 0.0, dm
+        if np.linalg.det(G) <= 1e-12 * G[0, 0] * max(G[1, 1], 1e-300):
+            return float(h[0] / G[0, 0]), 0.0, dm
+        tau, kappa = np.linalg.solve(G, h)
+        return float(tau), float(kappa), dm
+
+    @classmethod
+    def timing_shift(cls, passage, m, r):
+        """The passage's nuisance time shift ``tau_p`` [s] of :meth:`timing_fit`
+        (at the window's middle) and ``m'``."""
+        tau, _, dm = cls.timing_fit(passage, m, r)
+        return tau, dm
 
     def _offsets(self, R):
         s = np.zeros(self.n_channels)
