@@ -104,6 +104,51 @@ def test_sand_falls_into_the_crib_of_a_laid_sleeper(monkeypatch):
     assert state["sand_under_sleeper"] == 0
 
 
+def test_sand_blows_into_a_bed_after_its_traffic(monkeypatch, tmp_path):
+    """A sandy bed that has carried traffic: the clean bed carries the
+    passes, then the sand falls into its cribs with the sand's own laws
+    (not those of the settings that built the cached clean bed), and the
+    result is cached: a second call neither loads nor pours again."""
+    import dem_core
+
+    import loadshare.dem.bed as bed_mod
+    import loadshare.dem.loading as loading_mod
+
+    events = []
+    monkeypatch.setattr(bed_mod, "_settle", lambda sim, *a, **k: 0.0)
+    real_add = dem_core.Simulation.add_spheres
+
+    def add(sim, x, r, material, *a, **k):
+        events.append("sand")
+        return real_add(sim, x, r, material, *a, **k)
+
+    def traffic(sim, sleeper, state, cfg, t, p, cycles, **k):
+        events.append(("traffic", cfg.sand_content, int(np.sum(sim.clump_ids < 0)), cycles))
+        return dict(state, preload_cycles=cycles, preload_settlement_m=0.0, unbalanced_ratio=0.0)
+
+    monkeypatch.setattr(dem_core.Simulation, "add_spheres", add)
+    monkeypatch.setattr(loading_mod, "traffic_preload", traffic)
+    t = np.linspace(0.0, 0.1, 21)
+    p = 1e4 * np.sin(np.pi * t / 0.1)
+    # a clean bed cached with other sand settings than the sandy one's
+    clean = dataclasses.replace(TINY, sand_cg=10.0)
+    loading_mod.preloaded_bed(clean, tmp_path, t, p, 2)
+    assert events == [("traffic", 0.0, 0, 2)]
+    cfg = dataclasses.replace(TINY, sand_content=0.6, sand_cg=25.0, sand_batches=3, sand_top_m=0.01)
+    sim, sleeper, state = loading_mod.preloaded_bed(cfg, tmp_path, t, p, 2)
+    assert events[1:] == ["sand"] * 4
+    assert state["sand"] > 0 and state["sand_after_traffic"] and state["preload_cycles"] == 2
+    mats = {m.name: m for m in sim.materials}
+    kn, _ = cfg.sand_stiffness()
+    ref, _ = bed_mod._new_sim(cfg, 1.0)
+    np.testing.assert_array_equal(sim.table[2], ref.table[2])
+    np.testing.assert_array_equal(sim.table[:, 2], ref.table[:, 2])
+    assert kn != clean.sand_stiffness()[0] and mats["sand"].id == 2
+    again, _, st2 = loading_mod.preloaded_bed(cfg, tmp_path, t, p, 2)
+    assert len(events) == 5 and st2["cached"] and st2["sand"] == state["sand"]
+    np.testing.assert_array_equal(again.positions, sim.positions)
+
+
 def test_sand_share_of_the_sleepers_bearing_counts_its_base_only():
     """``sand_bearing_share``: the sand's part of the normal force on the
     sleeper's base.  A stone carries 30 N and a grain 10 N under the base; a

@@ -327,15 +327,8 @@ def _new_sim(cfg: BedConfig, top: float):
     law = dict(kn=cfg.kn_N_m, ks=cfg.ks_N_m, beta_n=cfg.beta_n, beta_s=cfg.beta_s)
     sim.set_contact(ballast, ballast, dc.ContactLaw(mu=cfg.deposit_mu, **law))
     sim.set_contact(ballast, mirror, dc.ContactLaw(mu=0.0, **law))
-    kn_sand, ks_sand = cfg.sand_stiffness()
-    sk = dict(kn=kn_sand, ks=ks_sand, beta_n=cfg.beta_n, beta_s=cfg.beta_s)
-    sim.set_contact(sand, sand, dc.ContactLaw(mu=cfg.sand_mu, mu_r=cfg.sand_mu_r, **sk))
-    sim.set_contact(sand, mirror, dc.ContactLaw(mu=0.0, **sk))
-    # attribute inheritance: springs in series, the lower friction
-    ser = lambda a, b: a * b / (a + b)          # noqa: E731
-    sim.set_contact(ballast, sand, dc.ContactLaw(
-        kn=ser(cfg.kn_N_m, kn_sand), ks=ser(cfg.ks_N_m, ks_sand),
-        mu=min(cfg.mu, cfg.sand_mu), mu_r=cfg.sand_mu_r, beta_n=cfg.beta_n, beta_s=cfg.beta_s))
+    mats = {"ballast": ballast, "mirror": mirror, "sand": sand}
+    set_sand_laws(sim, mats, cfg)
     walls = [dc.PlaneWall((0, 0, 0), (0, 0, 1), material=ballast),          # base (frictional)
              dc.PlaneWall((x0, 0, 0), (1, 0, 0), material=mirror),
              dc.PlaneWall((0, 0, 0), (0, 1, 0), material=mirror),
@@ -348,7 +341,25 @@ def _new_sim(cfg: BedConfig, top: float):
         walls.append(dc.PlaneWall((x1, 0, 0), (-1, 0, 0), material=mirror))
     for w in walls:
         sim.add_wall(w)
-    return sim, {"ballast": ballast, "mirror": mirror, "sand": sand}
+    return sim, mats
+
+
+def set_sand_laws(sim, mats, cfg: BedConfig) -> None:
+    """The sand's contact laws (Eqs. 13-14 stiffness, calibrated rolling
+    resistance) and, by attribute inheritance, the ballast-sand law: springs
+    in series, the lower friction.  A clean bed restored from a cache keeps
+    the laws of whatever sand settings built it; sand poured into it later
+    sets its own."""
+    import dem_core as dc
+
+    kn_sand, ks_sand = cfg.sand_stiffness()
+    sk = dict(kn=kn_sand, ks=ks_sand, beta_n=cfg.beta_n, beta_s=cfg.beta_s)
+    sim.set_contact(mats["sand"], mats["sand"], dc.ContactLaw(mu=cfg.sand_mu, mu_r=cfg.sand_mu_r, **sk))
+    sim.set_contact(mats["sand"], mats["mirror"], dc.ContactLaw(mu=0.0, **sk))
+    ser = lambda a, b: a * b / (a + b)          # noqa: E731
+    sim.set_contact(mats["ballast"], mats["sand"], dc.ContactLaw(
+        kn=ser(cfg.kn_N_m, kn_sand), ks=ser(cfg.ks_N_m, ks_sand),
+        mu=min(cfg.mu, cfg.sand_mu), mu_r=cfg.sand_mu_r, beta_n=cfg.beta_n, beta_s=cfg.beta_s))
 
 
 def _set_ballast_friction(sim, mats, cfg, mu):

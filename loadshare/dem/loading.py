@@ -31,6 +31,7 @@ contact rattle) and low-passed at ``lowpass_hz``.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 
@@ -192,6 +193,29 @@ def traffic_preload(sim, sleeper, state: dict, cfg: BedConfig, load_time_s, load
     return new
 
 
+def _traffic_path(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, what: str):
+    """The cache file of a bed after ``cycles`` passes of a load history,
+    keyed by the bed, the history and ``cycles`` (``None`` without a cache)."""
+    import hashlib
+    from pathlib import Path
+
+    if cache_dir is None:
+        return None
+    # the version: passes cached before dem_core cleared a switched-off
+    # local damping force carried that force through the traffic
+    h = hashlib.sha256(f"{cfg.key()} {int(cycles)} {TRAFFIC_CACHE_VERSION}".encode())
+    h.update(np.ascontiguousarray(load_time_s, float).tobytes())
+    h.update(np.ascontiguousarray(load_N, float).tobytes())
+    return Path(cache_dir) / f"bed-{cfg.key()}-{what}-{h.hexdigest()[:16]}.npz"
+
+
+def _save_state(sim, path, state: dict) -> None:
+    from dem_core.checkpoint import save_checkpoint
+
+    if path is not None:
+        save_checkpoint(sim, path, extra={"state": {k: v for k, v in state.items() if k != "cached"}})
+
+
 def preloaded_bed(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *, progress: bool = False):
     """A settled bed (:func:`bed.settled_bed`) after :func:`traffic_preload`,
     the preloaded state cached beside the bed, keyed by the bed, the load
@@ -199,28 +223,22 @@ def preloaded_bed(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *
     from it, a run stopped during the traffic goes on after the last pass
     it finished, and a preloaded bed whose last rest stopped above the guard
     settles on from where it stopped (:func:`bed.settle_on`), as a settled
-    bed does.  ``cycles`` 0 gives the settled bed.  Returns ``(sim,
-    sleeper, state)``."""
-    import hashlib
-    from pathlib import Path
-
-    from dem_core.checkpoint import load_checkpoint, restore_checkpoint, save_checkpoint
+    bed does.  ``cycles`` 0 gives the settled bed.  A sandy bed that has
+    carried traffic is the clean bed after the traffic with the sand poured
+    into its cribs (:func:`sand_after_traffic`).  Returns ``(sim, sleeper,
+    state)``."""
+    from dem_core.checkpoint import load_checkpoint, restore_checkpoint
     from loadshare.dem.bed import settle_on, settled_bed
 
+    if cfg.sand_content > 0 and int(cycles):
+        return sand_after_traffic(cfg, cache_dir, load_time_s, load_N, cycles, progress=progress)
     sim, sleeper, state = settled_bed(cfg, cache_dir, progress=progress)
     if not int(cycles):
         return sim, sleeper, state
-    # the version: passes cached before dem_core cleared a switched-off
-    # local damping force carried that force through the traffic
-    h = hashlib.sha256(f"{cfg.key()} {int(cycles)} {TRAFFIC_CACHE_VERSION}".encode())
-    h.update(np.ascontiguousarray(load_time_s, float).tobytes())
-    h.update(np.ascontiguousarray(load_N, float).tobytes())
-    path = None if cache_dir is None else Path(cache_dir) / f"bed-{cfg.key()}-traffic-{h.hexdigest()[:16]}.npz"
+    path = _traffic_path(cfg, cache_dir, load_time_s, load_N, cycles, "traffic")
 
     def save(st=None):
-        if path is not None:
-            st = state if st is None else st
-            save_checkpoint(sim, path, extra={"state": {k: v for k, v in st.items() if k != "cached"}})
+        _save_state(sim, path, state if st is None else st)
 
     saved = None
     if path is not None and path.is_file():
@@ -243,6 +261,44 @@ def preloaded_bed(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *
         state = settle_on(sim, cfg, state, progress=progress)
         state["preload_settlement_m"] += z - float(sleeper.position[2])
         save()
+    return sim, sleeper, state
+
+
+def sand_after_traffic(cfg: BedConfig, cache_dir, load_time_s, load_N, cycles: int, *,
+                       progress: bool = False):
+    """A sandy bed that has carried traffic, in the order a track meets it:
+    the clean bed (``cfg`` without sand) carries the ``cycles`` passes, then
+    the sand blows into its cribs (:func:`bed.fill_sand`).  A deposited
+    bed's first loads settle the sleeper for good (tens of millimetres in
+    a loose part); poured before them, the crib's sand is left above the
+    sinking sleeper and spills onto its top, and the grains under it are
+    those that happened to reach it through the loose voids.  Cached beside
+    the clean preloaded bed (which a clean validation of the same passage
+    shares); a fill that stopped above the guard settles on.  Returns
+    ``(sim, sleeper, state)``."""
+    from dem_core.checkpoint import load_checkpoint, restore_checkpoint
+    from loadshare.dem.bed import bed_state, fill_sand, set_sand_laws, settle_on
+
+    clean = dataclasses.replace(cfg, sand_content=0.0)
+    sim, sleeper, state = preloaded_bed(clean, cache_dir, load_time_s, load_N, cycles, progress=progress)
+    path = _traffic_path(cfg, cache_dir, load_time_s, load_N, cycles, "traffic-sand")
+    if path is not None and path.is_file():
+        restore_checkpoint(sim, path)
+        state = dict(load_checkpoint(path)[1]["extra"]["state"], cached=True)
+        if progress:
+            print(f"  sand after the traffic: reusing {path.name} ({state['sand']} grains)", flush=True)
+    else:
+        mats = {m.name: m for m in sim.materials}
+        set_sand_laws(sim, mats, cfg)
+        dt = bed_dt(sim, state)
+        ratio = fill_sand(sim, cfg, mats, dt, progress)
+        state = dict(state, **{k: v for k, v in bed_state(sim, cfg).items() if k != "unbalanced_ratio"},
+                     unbalanced_ratio=float(ratio), dt_s=min(dt, 0.3 * sim.critical_timestep()),
+                     sand_after_traffic=True, cached=False)
+        _save_state(sim, path, state)
+    if not state["unbalanced_ratio"] <= cfg.max_ratio:
+        state = settle_on(sim, cfg, state, progress=progress)
+        _save_state(sim, path, state)
     return sim, sleeper, state
 
 
