@@ -487,11 +487,13 @@ class LoopModel:
             return 0.0, 0.0, None
         dm = np.gradient(m, passage.t, axis=0)
         ok = np.isfinite(r)
-        tc = (passage.t - passage.t.mean())[:, None] * np.ones((1, m.shape[1]))
-        a = dm[ok]
-        b = tc[ok] * a
-        G = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-        h = -np.array([r[ok] @ a, r[ok] @ b])
+        a = np.where(ok, dm, 0.0)
+        # sums over the channels at each sample, then over time with weights 1, w, w^2
+        saa = np.einsum("ij,ij->i", a, a)
+        sar = np.einsum("ij,ij->i", a, np.where(ok, r, 0.0))
+        w = passage.t - passage.t.mean()
+        G = np.array([[saa.sum(), w @ saa], [w @ saa, (w * w) @ saa]])
+        h = -np.array([sar.sum(), w @ sar])
         if not (G[0, 0] > 0):
             return 0.0, 0.0, dm
         if np.linalg.det(G) <= 1e-12 * G[0, 0] * max(G[1, 1], 1e-300):
