@@ -70,6 +70,13 @@ def load_delay(t, q, m, s0=0.0, iterations=8):
     """Delay ``s`` [s] of ``q(t) ~ a + b m(t - s)`` by Gauss-Newton from
     ``s0``; returns ``(s, b, sigma_s)`` or None when the fit has no support
     (too few samples, ``b <= 0``, a delay beyond :data:`MAX_DELAY_S`)."""
+    fit = _delay_fit(t, q, m, s0, iterations, signed=False)
+    return None if fit is None else fit[:3]
+
+
+def _delay_fit(t, q, m, s0, iterations, signed):
+    """:func:`load_delay`'s Gauss-Newton, with ``b`` of either sign when
+    ``signed``; returns ``(s, b, sigma_s, rss)`` or None."""
     ok0 = np.isfinite(q) & np.isfinite(m)
     if ok0.sum() < 20 or np.ptp(m[ok0]) <= 0:
         return None
@@ -81,7 +88,7 @@ def load_delay(t, q, m, s0=0.0, iterations=8):
         X = np.column_stack([np.ones(ok.sum()), ms[ok]])
         coef, *_ = np.linalg.lstsq(X, q[ok], rcond=None)
         a, b = coef
-        if not b > 0:
+        if not (b > 0 or (signed and b < 0)):
             return None
         r = q[ok] - a - b * ms[ok]
         # q(t) ~ a + b m(t - s0) - b (s - s0) m'(t - s0)
@@ -96,7 +103,7 @@ def load_delay(t, q, m, s0=0.0, iterations=8):
         if abs(ds) < 1e-7:
             break
     sigma = float(np.std(r) / np.sqrt(den)) if den > 0 else np.inf
-    return s, float(b), sigma
+    return s, float(b), sigma, float(r @ r)
 
 
 def refer_clocks(model, theta, effects, passages) -> dict | None:
@@ -122,8 +129,10 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
         streams[st] = streams.get(st, 0) + 1
     ref_stream = max(streams, key=lambda st: (streams[st], st))
     lags, damp, per_passage = [], [], []
+    taus = []
     for p, W, Wdp, m, r in zip(passages, Ws, Wd, Y, R):
         tau, _ = model.timing_shift(p, m, r - zero[None, :])
+        taus.append(tau)
         row = {"passage": p.name, "timing_shift_ms": 1e3 * tau, "channels": {}}
         for ci, (name, label, st) in enumerate(chans):
             if st != ref_stream:
@@ -169,7 +178,7 @@ def refer_clocks(model, theta, effects, passages) -> dict | None:
             off, span = combined_offset(on)
             row.update(offset_ms=off, range_ms=span, how="logged with displacement transducers")
         else:
-            row.update(_accelerometer_clock(model, passages, Wd, Y, R, zero, ai, label, r, lo_pad, hi_pad))
+            row.update(_accelerometer_clock(model, passages, Wd, taus, ai, label, r, lo_pad, hi_pad))
         accelerometers.append(row)
     ref_names = [n for n, _, st in chans if st == ref_stream]
     ref_files = sorted({f for p in passages for f, (_, _, st) in zip(p.clock_files, chans) if st == ref_stream})
@@ -205,9 +214,9 @@ def acceleration_delay(t, a, w, *, band_hz=(0.0, 20.0), corners_hz=HIGH_PASS_COR
     from scipy.signal import lfilter
 
     ok = np.isfinite(a) & np.isfinite(w)
-    if ok.sum() < 50 or not np.all(ok[np.argmax(ok):len(ok) - np.argmax(ok[::-1])]):
-        return None
     lo, hi = np.argmax(ok), len(ok) - np.argmax(ok[::-1])
+    if ok.sum() < 50 or not np.all(ok[lo:hi]):
+        return None
     t, a, w = t[lo:hi], a[lo:hi], w[lo:hi]
     fs = 1.0 / float(np.median(np.diff(t)))
     top = min(band_hz[1], 0.4 * fs)
@@ -220,43 +229,24 @@ def acceleration_delay(t, a, w, *, band_hz=(0.0, 20.0), corners_hz=HIGH_PASS_COR
             # first-order high-pass, bilinear: y' + 2 pi fc y = x'
             k = np.tan(np.pi * fc / fs)
             m = lfilter([1.0 / (1 + k), -1.0 / (1 + k)], [1.0, (k - 1) / (1 + k)], acc)
-        mf = _butter(t, m, top, "lowpass")
-        s, fit = 0.0, None
-        for _ in range(iterations):
-            ms = np.interp(t - s, t, mf)
-            dms = np.gradient(ms, t)
-            X = np.column_stack([np.ones(t.size), ms])
-            coef, *_ = np.linalg.lstsq(X, af, rcond=None)
-            res = af - X @ coef
-            g = -coef[1] * dms
-            den = float(g @ g)
-            if den <= 0 or not np.isfinite(den):
-                break
-            ds = float(res @ g) / den
-            s += ds
-            if abs(s) > MAX_DELAY_S:
-                break
-            fit = (s, float(coef[1]), float(np.std(res) / np.sqrt(den)), float(fc), float(res @ res))
-            if abs(ds) < 1e-7:
-                break
-        if fit is not None and abs(fit[0]) <= MAX_DELAY_S and (best is None or fit[4] < best[4]):
-            best = fit
+        fit = _delay_fit(t, af, _butter(t, m, top, "lowpass"), 0.0, iterations, signed=True)
+        if fit is not None and (best is None or fit[3] < best[4]):
+            best = (*fit[:3], float(fc), fit[3])
     return None if best is None else best[:4]
 
 
-def _accelerometer_clock(model, passages, Wd, Y, R, zero, ai, label, r, lo_pad, hi_pad) -> dict:
+def _accelerometer_clock(model, passages, Wd, taus, ai, label, r, lo_pad, hi_pad) -> dict:
     """An accelerometer on a clock of its own against the rail-seat load
     clock: per passage its delay against the damped model (the ballast
     moves with the sleeper the displacement transducers see), less the
-    passage's timing shift, less the load clock's ``r``."""
+    passage's timing shift ``taus``, less the load clock's ``r``."""
     if label is None:
         return {"offset_ms": None, "range_ms": None, "how": "not referred: at no instrumented sleeper"}
     k = model.sleeper_index(label)
     lags, corners = [], []
-    for p, W, m, res in zip(passages, Wd, Y, R):
+    for p, W, tau in zip(passages, Wd, taus):
         if p.acc_y is None:
             continue
-        tau, _ = model.timing_shift(p, m, res - zero[None, :])
         fit = acceleration_delay(p.t, p.acc_y[:, ai], W[:, k])
         if fit is not None:
             lags.append(fit[0] - tau)
