@@ -11,7 +11,8 @@ format to a temporary folder, ingested, its passages found from the logs
 (axle times and loads estimated, never the generator's), then the loop.
 Some effects take a form the loop's library does not have, or did not
 when the case was written (a one-sided void, stiffening with an exponent
-other than 2, a random-walk drift, wheel-flat impacts, a step in the
+other than 2, a random-walk drift, a drift that rises and falls back (a
+temperature cycle), wheel-flat impacts, a step in the
 support's stiffness along the track); six controls over seeds cover clean
 and sandy track.
 """
@@ -41,6 +42,9 @@ CAMPAIGNS = [
     ("drifting transducer", "clean", [{"effect": "transducer_drift", "channel": "CDL5", "rate_mm_per_h": 2.0}], 12),
     ("random-walk drift (out of form)", "clean",
      [{"effect": "transducer_drift", "channel": "CDL5", "rate_mm_per_h": 2.0, "kind": "random_walk"}], 13),
+    ("temperature-cycle drift (out of form)", "clean",
+     [{"effect": "transducer_drift", "channel": "CDC3", "rate_mm_per_h": 0.3, "kind": "cycle", "period_s": 3600.0}],
+     23),
     ("DAQ clock offset", "clean", [{"effect": "time_offset", "module": "modB", "offset_ms": 4.0}], 14),
     ("wrong gain", "clean", [{"effect": "channel_gain", "channel": "CDC3", "factor": 1.1}], 15),
     ("lateral imbalance", "clean", [{"effect": "lateral_imbalance", "fraction": 0.6}], 16),

@@ -279,3 +279,50 @@ def test_stiffness_wave_is_recovered_from_its_own_form():
     assert rep["amplitude"] == pytest.approx(A, abs=0.01)
     assert rep["phase_rad_at_x0"] == pytest.approx(phi, abs=0.03)
     assert f.rmse < 1.2 * NOISE
+
+
+def test_loads_and_a_stiffening_law_are_refined_together():
+    """Axle loads refined on the linear baseline absorb a stiffening ballast
+    (a heavy axle looks light on a bed that stiffens under it); once the law
+    is added, the loads and the law must be refitted together.  Taking them
+    in turn crawls along that trade-off (six plain rounds leave the exponent
+    at 1.4 of 3 and 2.7 times the noise); the extrapolated rounds reach
+    the law and the noise floor."""
+    from loadshare.loop.baseline import alternate_with_loads, fit_theta
+    from loadshare.loop.effects import NonlinearSupport
+
+    eff = NonlinearSupport(None, s_ref_m=6e-4)
+    data = campaign([eff], [2.0, 3.0], n_passages=3, seed=7)
+    rng = np.random.default_rng(1)
+    for p in data.passages:
+        f = 1 + 0.03 * rng.standard_normal(p.load_N.size)
+        f[:6] = 1.0  # the locomotive: the loads' nominal anchor
+        p.load_N = p.load_N * f
+    m = LoopModel(data)
+    fb = fit_theta(m, [], np.r_[np.log(K0), np.log(KPAD), C0], [0, 1, 2], max_nfev=30)
+    fb = alternate_with_loads(m, [], fb, [0, 1, 2], rounds=4, iterations=2, max_nfev=30)
+    f0 = fit_theta(m, [eff], np.r_[fb.theta, 0.2, 2.0], [0, 1, 2, 3, 4], max_nfev=30)
+    assert f0.rmse > 4 * NOISE  # the loads hold the law back
+    f = alternate_with_loads(m, [eff], f0, [0, 1, 2, 3, 4], rounds=6, iterations=1, max_nfev=30)
+    assert f.rmse < 1.15 * NOISE
+    assert eff.report(f.theta[3:], m)["n"] == pytest.approx(3.0, abs=0.5)
+
+
+def test_a_smooth_drift_is_screened_in_closed_form():
+    """A channel drifting as Legendre P_1..P_3 of the campaign's time: the
+    screen's closed-form least squares gives the coefficients back, and the
+    report its range over the campaign."""
+    from loadshare.loop.baseline import screen_fit
+    from loadshare.loop.effects import SmoothDrift
+
+    c = [4e-6, -6e-6, 1.5e-6]
+    eff = SmoothDrift("SDR5")
+    data = campaign([eff], c, n_passages=5, seed=6)
+    m = LoopModel(data)
+    th = np.r_[np.log(K0), np.log(KPAD), C0]
+    f = screen_fit(m, [], th, SmoothDrift("SDR5"), data.passages)
+    assert f.theta[3:] == pytest.approx(c, abs=0.15e-6)
+    assert f.rmse < 1.05 * NOISE
+    u = np.linspace(-1, 1, 2001)
+    d = sum(ci * np.polynomial.legendre.Legendre.basis(i + 1)(u) for i, ci in enumerate(c))
+    assert eff.report(f.theta[3:], m)["range_mm"] == pytest.approx(1e3 * np.ptp(d), rel=0.01)

@@ -232,3 +232,25 @@ def test_loads_are_refined_again_after_a_void_is_accepted(tmp_path):
     assert [(a["effect"], a["where"]) for a in j["accepted"]] == [("voided_sleeper", {"sleeper": "4", "side": "both"})]
     assert j["accepted"][0]["params"]["gap_mm"] == pytest.approx(0.5, rel=0.02)
     assert j["rmse_after_effects_mm"] < 1.7 * j["noise_floor_mm"]
+
+
+def test_a_drift_that_rises_and_falls_back_is_a_smooth_drift(tmp_path):
+    """A transducer following a temperature cycle (the generator's ``cycle``
+    drift: a sine of one hour, six passages over 26 min, so it rises and
+    comes back) is neither straight nor settling.  The loop names it where
+    it is, as the smooth (Legendre) drift, with the range it spans over the
+    campaign.  (Over four passages the same drift is not told by the
+    cross-validation: holding out the first and the last passage asks a
+    polynomial to extrapolate.)"""
+    from loadshare.synth.effects import drift_signal
+
+    rate = 0.5 / 3600.0  # mm/s
+    res = campaign("clean", [{"effect": "transducer_drift", "channel": "CDC3", "rate_mm_per_h": 0.5,
+                              "kind": "cycle", "period_s": 3600.0}], 26, n_passages=6)
+    r, j = loop(res, tmp_path)
+    assert [(a["effect"], a["where"]) for a in j["accepted"]] == [
+        ("transducer_drift", {"channel": "CDC3", "form": "legendre3"})]
+    t = np.linspace(r.model.t_first, r.model.t_last, 400)
+    d = drift_signal(t, rate, "cycle", None, period_s=3600.0)
+    assert j["accepted"][0]["params"]["range_mm"] == pytest.approx(np.ptp(d), rel=0.15)
+    assert j["rmse_after_mm"] < 2.0 * j["noise_floor_mm"]

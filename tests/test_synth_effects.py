@@ -89,6 +89,14 @@ def test_random_walk_drift_is_continuous_and_scaled():
     assert np.allclose(drift_signal(t, 2e-3, "linear", rng), 2e-3 * t)
 
 
+def test_cycle_drift_starts_at_its_rate_and_spans_its_amplitude():
+    t = np.arange(0.0, 7200.0, 0.5)
+    d = drift_signal(t, 1e-3, "cycle", None, period_s=3600.0)
+    assert (d[1] - d[0]) / 0.5 == pytest.approx(1e-3, rel=1e-4)
+    assert np.ptp(d) == pytest.approx(2 * 1e-3 * 3600.0 / (2 * np.pi), rel=1e-4)
+    assert d[7200] == pytest.approx(0.0, abs=1e-9)  # one period later
+
+
 def test_bad_effect_parameters():
     with pytest.raises(InputError, match="kind"):
         build_track(SynthConfig.preset("clean", n_passages=1, effects=[

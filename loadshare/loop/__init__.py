@@ -22,7 +22,7 @@ import numpy as np
 
 from loadshare.errors import InputError
 
-from loadshare.loop.baseline import _dot, fit_baseline, fit_theta, refine_loads, screen_fit, stack
+from loadshare.loop.baseline import _dot, alternate_with_loads, fit_baseline, fit_theta, screen_fit, stack
 from loadshare.loop.data import LoopData, from_tree
 from loadshare.loop.clocks import combined_offset
 from loadshare.loop.diagnostics import MM, diagnose, noise_floor
@@ -424,17 +424,6 @@ def _with_place_explanations(model, screened, top_n):
     return chosen
 
 
-def _alternate_with_loads(model, effects, fit, free, *, rounds, iterations, max_nfev):
-    """Refine the axle loads on ``fit`` and refit its ``free`` parameters, in
-    turn, until a refinement changes no load by 0.2 % (at most ``rounds``)."""
-    for _ in range(rounds):
-        change = refine_loads(model, fit.theta, effects, iterations=iterations)
-        fit = fit_theta(model, effects, fit.theta, free, model.data.passages, max_nfev=max_nfev, want_cov=True)
-        if change < 2e-3:
-            break
-    return fit
-
-
 def _parsimony_penalty(model, cand, others, threshold, rss=None, min_gain=0.2):
     """A sensor-chain effect on one channel of sleeper ``k`` is ranked behind a
     track effect at ``k``, and a many-parameter form of an effect (a stiffness
@@ -523,7 +512,7 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
         # axle loads from the logs are estimates: refine them with the model
         # loads, wheel splits and the track's stiffness share the residual, so
         # they are alternated until the loads settle
-        base = _alternate_with_loads(model, [], base, [0, 1, 2], rounds=4, iterations=2, max_nfev=40)
+        base = alternate_with_loads(model, [], base, [0, 1, 2], rounds=4, iterations=2, max_nfev=40)
     # reference compression of the stiffening law: the baseline's ballast
     # compression under a nominal axle above the middle of the instrumented zone
     s_stat, _ = model.reactions(base.theta, [], [model.x_model[model.inst_model_idx[len(data.sleeper_labels) // 2]]],
@@ -619,8 +608,8 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
             if not data.loads_known:
                 # the loads were refined on a model without the effect: they
                 # and the model are alternated again until the loads settle
-                fj = _alternate_with_loads(model, effs, fj, list(range(fj.theta.size)), rounds=3,
-                                           iterations=1, max_nfev=30)
+                fj = alternate_with_loads(model, effs, fj, list(range(fj.theta.size)), rounds=6,
+                                          iterations=1, max_nfev=30)
             elif effects:
                 fj = fit_theta(model, effs, fj.theta, list(range(fj.theta.size)), P, max_nfev=30, want_cov=True)
             sl = model.layout(effs)[-1]

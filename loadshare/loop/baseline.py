@@ -101,6 +101,8 @@ def screen_fit(model, effects, theta, cand, passages, cache=None):
     """
     effs = effects + [cand]
     i0 = theta.size
+    if hasattr(cand, "basis"):
+        return _screen_linear(model, effects, theta, cand, passages, cache)
     si = getattr(cand, "screen_index", None)
     if cand.n_params != 1 and si is None:
         best = None
@@ -147,6 +149,104 @@ def screen_fit(model, effects, theta, cand, passages, cache=None):
     qq = q_rest.copy()
     qq[si] = best_q
     return Fit(effs, np.concatenate([theta, qq]), _dot(best_r, best_r), int(best_r.size))
+
+
+def _load_state(passages) -> np.ndarray:
+    """The passages' axle loads (logarithms) and wheel splits, as one vector."""
+    return np.concatenate([np.log(p.load_N) for p in passages]
+                          + [p.wheel_split if p.wheel_split is not None else np.zeros(p.load_N.size)
+                             for p in passages])
+
+
+def _set_load_state(model, passages, v) -> None:
+    n = sum(p.load_N.size for p in passages)
+    i = 0
+    for p in passages:
+        m = p.load_N.size
+        p.load_N = np.exp(v[i:i + m])
+        if p.wheel_split is not None:
+            p.wheel_split = np.clip(v[n + i:n + i + m], -0.5, 0.5)
+        i += m
+        model.forget(p)
+
+
+def alternate_with_loads(model: LoopModel, effects, fit: Fit, free, *, rounds, iterations, max_nfev,
+                         tol=2e-3, accelerate=True, depth=3) -> Fit:
+    """Refine the axle loads on ``fit`` (:func:`refine_loads`) and refit its
+    ``free`` parameters, in turn, until a refinement changes no load by
+    ``tol`` (at most ``rounds`` rounds).
+
+    The loads and a support law that grows with the load (a stiffening
+    ballast, a void that closes) trade off: a heavier axle and a softer law
+    explain a deep influence line alike.  Taking one, then the other, then
+    zig-zags along that valley and converges geometrically, as slowly as the
+    two are correlated (on a stiffening sandy bed the exponent still moved
+    by 0.05 a round after ten rounds).  So every round after the first is
+    extrapolated along the last rounds' steps, Anderson's mixing of depth ``depth`` on
+    the joint state ``x`` (the free parameters in their scale units, the
+    logarithms of the loads, the wheel splits): with the round ``G``, its
+    step ``f_i = G(x_i) - x_i`` and the differences ``dG``, ``dF`` of the
+    last ``depth + 1`` rounds' ``G`` and ``f``,
+
+        x_{i+1} = G(x_i) - dG gamma,   gamma = argmin |f_i - dF gamma|,
+
+    kept only where it lowers the residual below the round's own (a
+    safeguard: an extrapolation never makes the fit worse).  The returned
+    fit is always a round's own least-squares fit.  ``accelerate=False``
+    alternates plainly.
+    """
+    P = model.data.passages
+    free = np.asarray(free, int)
+    lo, hi, sc = _bounds_and_scale(effects)
+    hist: list = []
+    for r in range(rounds):
+        x0 = np.concatenate([fit.theta[free] / sc[free], _load_state(P)])
+        change = refine_loads(model, fit.theta, effects, iterations=iterations)
+        fit = fit_theta(model, effects, fit.theta, free, P, max_nfev=max_nfev, want_cov=True)
+        if change < tol or r == rounds - 1:
+            break
+        g = np.concatenate([fit.theta[free] / sc[free], _load_state(P)])
+        hist = (hist + [(g, g - x0)])[-(depth + 1):]
+        if not accelerate or len(hist) < 2:
+            continue
+        dG = np.stack([hist[i + 1][0] - hist[i][0] for i in range(len(hist) - 1)], 1)
+        dF = np.stack([hist[i + 1][1] - hist[i][1] for i in range(len(hist) - 1)], 1)
+        gamma, *_ = np.linalg.lstsq(dF, hist[-1][1], rcond=None)
+        x = g - dG @ gamma
+        th = fit.theta.copy()
+        th[free] = np.clip(x[:free.size] * sc[free], lo[free] + 1e-12, hi[free] - 1e-12)
+        _set_load_state(model, P, x[free.size:])
+        v = stack(model.residuals(th, effects, P)[0])
+        if _dot(v, v) < fit.rss:
+            fit = Fit(fit.effects, th, _dot(v, v), int(v.size), fit.cov, fit.free)
+        else:
+            _set_load_state(model, P, g[free.size:])
+    return fit
+
+
+def _screen_linear(model, effects, theta, cand, passages, cache=None) -> Fit:
+    """Screen of an effect that adds ``basis @ p`` to its one channel: the
+    least-squares ``p`` on the current residual of that channel, less the
+    basis' mean (the channel's zero level is profiled anyway), in closed
+    form; the returned fit is the residual at that ``p`` (with its timing)."""
+    R, _ = model.residuals(theta, effects, passages, sleeper_cache=cache if cand.stage == "channel" else None)
+    c = model.channel_index(cand.channel)
+    rows, cols = [], []
+    for p, r in zip(passages, R):
+        ok = np.isfinite(r[:, c])
+        rows.append(r[ok, c])
+        cols.append(cand.basis(model, p)[ok])
+    y, B = np.concatenate(rows), np.concatenate(cols)
+    lo, hi = cand.bounds()
+    q = np.zeros(cand.n_params)
+    if y.size > cand.n_params:
+        B = B - B.mean(0)
+        q, *_ = np.linalg.lstsq(B, y - y.mean(), rcond=None)
+        q = np.clip(q, lo, hi)
+    th = np.concatenate([theta, q])
+    v = stack(model.residuals(th, effects + [cand], passages,
+                              sleeper_cache=cache if cand.stage == "channel" else None)[0])
+    return Fit(effects + [cand], th, _dot(v, v), int(v.size))
 
 
 def fit_baseline(model: LoopModel, passages=None, record=True) -> Fit:

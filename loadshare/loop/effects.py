@@ -41,7 +41,9 @@ support_damping(sleeper)     R = k w + (c0 + c) dw/dt at one sleeper, ``c``
                              ``c0`` (a baseline parameter); quasi-static, to
                              first order: w = w_lin - F c dw_lin/dt.
 transducer_drift(channel)    y = w + r (t - t_mid), ``r`` [m/s]; or settling,
-                             y = w + A exp(-(t - t_first) / tau).
+                             y = w + A exp(-(t - t_first) / tau); or smooth,
+                             y = w + sum_i c_i P_i(u), Legendre P_1..P_3 of
+                             the time over the campaign (``u`` in [-1, 1]).
 channel_gain(channel)        y = g w (calibration factor ``g``, 1 = right).
 time_offset(file)            y(t) = w(t - delta): the file's clock runs
                              ``delta`` [s] ahead of the others.
@@ -653,6 +655,57 @@ class ExponentialDrift(_ChannelEffect):
                 "drift_mm_per_h_at_first_passage": float(-p[0] * lam * 1e3 * HOUR_S)}
 
 
+class SmoothDrift(_ChannelEffect):
+    """Zero drift of one channel as a smooth function of time over the campaign
+    (a transducer or its amplifier following the temperature of a day):
+
+        y = w + sum_{i=1..m} c_i P_i(u),   u = 2 (t - t_first) / (t_last - t_first) - 1
+
+    ``P_i`` the Legendre polynomials, ``c_i`` [m] (``P_0`` is the channel's
+    zero level, fitted anyway), ``m`` = ``order`` (3 by default: a slope, a
+    bow and an S, what a drift that is neither straight nor settling
+    shows over the passages of a campaign).  The linear and settling forms
+    are its one- and two-parameter relatives, and are preferred where they
+    explain as much (:func:`loadshare.loop._parsimony_penalty`).  A drift
+    that wanders faster than the passages come (a random walk) is only
+    followed as far as its slow part; the rest stays in the residual.
+
+    Linear in ``c``: the screen solves it in closed form (:meth:`basis`)."""
+
+    name = "transducer_drift"
+
+    def __init__(self, channel, order=3):
+        super().__init__(channel)
+        self.order = int(order)
+        self.where["form"] = f"legendre{self.order}"
+        self.param_names = tuple(f"c{i}_m" for i in range(1, self.order + 1))
+        self.starts = ((0.0,) * self.order,)
+        self.lower = (-2e-3,) * self.order
+        self.upper = (2e-3,) * self.order
+        self.scale = (1e-5,) * self.order
+        self.null = (0.0,) * self.order
+
+    def basis(self, model, passage) -> np.ndarray:
+        """``P_i(u(t))`` (n_t, order) on ``passage``'s samples."""
+        span = max(model.t_last - model.t_first, 1e-9)
+        u = 2.0 * (passage.t - model.t_first) / span - 1.0
+        return np.stack([np.polynomial.legendre.Legendre.basis(i)(u) for i in range(1, self.order + 1)], 1)
+
+    def add(self, p, model, passage):
+        out = np.zeros((passage.n_samples, model.n_channels))
+        out[:, model.channel_index(self.channel)] = self.basis(model, passage) @ np.asarray(p, float)
+        return out
+
+    def report(self, p, model):
+        t = np.linspace(model.t_first, model.t_last, 201)
+        span = max(model.t_last - model.t_first, 1e-9)
+        u = 2.0 * (t - model.t_first) / span - 1.0
+        d = sum(float(c) * np.polynomial.legendre.Legendre.basis(i + 1)(u) for i, c in enumerate(p))
+        out = {f"c{i + 1}_mm": float(c * 1e3) for i, c in enumerate(p)}
+        out["range_mm"] = float((np.max(d) - np.min(d)) * 1e3)
+        return out
+
+
 class TimeOffset(Effect):
     """Clock offset of one log file or of one DAQ stream (all its files):
     ``y(t) = w(t - delta)`` for its channels (``delta`` [s]).
@@ -798,6 +851,7 @@ register_effect(LateralImbalance, scope="track")
 register_effect(ChannelGain, scope="channel")
 register_effect(TransducerDrift, scope="channel")
 register_effect(ExponentialDrift, scope="channel")
+register_effect(SmoothDrift, scope="channel")
 register_effect(TimeOffset, scope="clock", candidates=_clock_candidates)
 
 

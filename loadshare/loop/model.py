@@ -76,6 +76,7 @@ class LoopModel:
         ts = [p.t for p in data.passages]
         self.t_mid = float(0.5 * (min(t[0] for t in ts) + max(t[-1] for t in ts))) if ts else 0.0
         self.t_first = float(min(t[0] for t in ts)) if ts else 0.0
+        self.t_last = float(max(t[-1] for t in ts)) if ts else 0.0
         #: reference ballast compression [m] of the stiffening law (set from the baseline)
         self.s_ref_m = 2e-4
         self.theta_base0 = np.array([np.log(6e7), np.log(6e8), 0.0])

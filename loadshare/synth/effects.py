@@ -27,9 +27,12 @@ transducer_drift    ``channel``, ``rate_mm_per_s`` or ``rate_mm_per_h``
                     (displacement channels) or ``rate_per_s`` (in the
                     generator's base unit: g or kN, whatever the written
                     unit);
-                    ``kind`` "linear" (``rate t``, t since campaign start) or
-                    "random_walk" (Wiener process, RMS ``rate sqrt(t/1 s)``,
-                    see :func:`drift_signal`)
+                    ``kind`` "linear" (``rate t``, t since campaign start),
+                    "random_walk" (Wiener process, RMS ``rate sqrt(t/1 s)``)
+                    or "cycle" (a temperature cycle, ``rate P / (2 pi)
+                    sin(2 pi t / P + phase)``: ``period_s`` P (3600),
+                    ``phase_rad`` (0), ``rate`` its slope at t = 0); see
+                    :func:`drift_signal`
 time_offset         ``offset_ms`` and ``module`` ("modA"|"modB"|"modC", every
                     passage) or ``log`` (one file, e.g. ``"run03_modB"``):
                     that module's clock reads ``true time + offset``
@@ -61,7 +64,7 @@ _ALLOWED = {
                           "wavelength_m", "phase_deg", "side"},
     "nonlinear_support": {"w_ref_mm", "n", "sleepers", "side"},
     "support_damping": {"factor", "extra_Ns_per_m", "sleeper", "side"},
-    "transducer_drift": {"channel", "rate_mm_per_s", "rate_mm_per_h", "rate_per_s", "kind"},
+    "transducer_drift": {"channel", "rate_mm_per_s", "rate_mm_per_h", "rate_per_s", "kind", "period_s", "phase_rad"},
     "time_offset": {"module", "log", "offset_ms"},
     "channel_gain": {"channel", "factor"},
     "lateral_imbalance": {"fraction"},
@@ -222,9 +225,13 @@ def parse_effects(effects, x_sleepers: np.ndarray, spacing: float, channels, n_p
             else:
                 rate = _num(i, e, "rate_per_s")
             kind = e.get("kind", "linear")
-            if kind not in ("linear", "random_walk"):
-                _err(i, f"transducer_drift: kind must be 'linear' or 'random_walk', got {kind!r}", "kind")
-            es.drifts.append((ch, rate, kind, i))
+            if kind not in ("linear", "random_walk", "cycle"):
+                _err(i, f"transducer_drift: kind must be 'linear', 'random_walk' or 'cycle', got {kind!r}", "kind")
+            shape = {}
+            if kind == "cycle":
+                shape = {"period_s": _num(i, e, "period_s", default=3600.0, positive=True),
+                         "phase_rad": _num(i, e, "phase_rad", default=0.0)}
+            es.drifts.append((ch, rate, kind, i, shape))
         elif name == "time_offset":
             off = _num(i, e, "offset_ms") * 1e-3
             if "log" in e:
@@ -269,15 +276,19 @@ def parse_effects(effects, x_sleepers: np.ndarray, spacing: float, channels, n_p
 
 
 def drift_signal(t_abs: np.ndarray, rate: float, kind: str, rng: np.random.Generator, t0: float = 0.0,
-                 w0: float = 0.0) -> np.ndarray:
+                 w0: float = 0.0, period_s: float = 3600.0, phase_rad: float = 0.0) -> np.ndarray:
     """Drift [channel unit] at absolute times ``t_abs`` [s since campaign start].
 
-    ``linear``: ``rate * t``.  ``random_walk``: a Wiener process ``W`` with
-    ``E[W(t)^2] = (rate * 1 s)^2 * t / 1 s`` (so ``rate`` is the RMS change
-    in one second), sampled on the given (sorted) times.
+    ``linear``: ``rate * t``.  ``cycle``: a temperature cycle of period ``P``
+    = ``period_s``, ``rate P / (2 pi) sin(2 pi t / P + phase_rad)`` (slope
+    ``rate`` at t = 0 for a zero phase).  ``random_walk``: a Wiener process
+    ``W`` with ``E[W(t)^2] = (rate * 1 s)^2 * t / 1 s`` (so ``rate`` is the
+    RMS change in one second), sampled on the given (sorted) times.
     """
     if kind == "linear":
         return rate * t_abs
+    if kind == "cycle":
+        return rate * period_s / (2.0 * np.pi) * np.sin(2.0 * np.pi * t_abs / period_s + phase_rad)
     dt = np.diff(t_abs, prepend=0.0)
     dt = np.maximum(dt, 0.0)
     return np.cumsum(rate * np.sqrt(dt) * rng.standard_normal(t_abs.size))

@@ -98,10 +98,10 @@ def record(cfg, chans, es, passages, pieces, group, index, rng_noise, rng_drift,
             x = slow[:, slow_ch.index(c)] * to_unit[c.quantity]
             t = t_slow
         x = x + noise_sd[c.quantity] * rng.standard_normal(x.size)
-        for (ch, rate, kind, ie) in es.drifts:
+        for (ch, rate, kind, ie, shape) in es.drifts:
             if ch == c.name:
                 t0, w0 = drift_state.get((ch, ie), (0.0, 0.0))
-                d = drift_signal(t, rate, kind, rng_drift, t0, w0)
+                d = drift_signal(t, rate, kind, rng_drift, t0, w0, **shape)
                 drift_state[(ch, ie)] = (float(t[-1]), float(d[-1]))
                 x = x + d
         phys[c.name] = x
