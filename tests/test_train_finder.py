@@ -180,3 +180,49 @@ def test_a_vehicle_the_manifest_lacks_is_flagged_not_misassigned(tmp_path):
             ps = find_passages(tree)
     assert [p.status for p in ps] == ["unexplained", "ok"]
     assert ps[1].consist == "DF4+C70E*3"
+
+
+def test_a_passage_left_out_before_any_hint_is_analysed_again_with_the_campaigns(tmp_path, monkeypatch):
+    """The first passages are analysed before the campaign has shown its
+    influence line; one the vehicles did not explain then is analysed again
+    with the line of every passage they did explain, and the warning that it
+    was left out of the ratios is not given when the second look explains it.
+    (Here the first look is made to fail; on a campaign whose first five
+    trains ring, the development set's continuous-log campaign without its
+    crew's list, five of six passages stayed out of the ratios.)"""
+    import warnings
+
+    import data_schema
+    from loadshare.errors import DataQualityWarning
+    from loadshare.ingest.campaign_writer import ingest_campaign
+    from loadshare.passages import finder
+
+    folder, _ = _campaign(tmp_path, ["DF4+C70E*2", "DF4+C70E*3"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ingest_campaign(folder, tmp_path / "c.nc", progress=False)
+    real = finder.analyse_window
+    hints = []
+
+    def first_look_fails(*a, **kw):
+        p = real(*a, **kw)
+        hints.append((kw.get("passage_id"), kw.get("beta_hint")))
+        if kw.get("passage_id") == "P01" and kw.get("beta_hint") is None:
+            p.status = "unexplained"
+            msg = f"passage P01 ({p.t_start_s:.1f}-{p.t_end_s:.1f} s): the manifest's vehicles do not explain " \
+                  "the axles found (made to fail); left out of the ratios"
+            warnings.warn(msg, DataQualityWarning)
+            p.notes.append(msg)
+        return p
+
+    monkeypatch.setattr(finder, "analyse_window", first_look_fails)
+    with data_schema.open_campaign(tmp_path / "c.nc") as tree:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ps = finder.find_passages(tree)
+    assert [p.status for p in ps] == ["ok", "ok"]
+    assert [p.consist for p in ps] == ["DF4+C70E*2", "DF4+C70E*3"]
+    assert not any("do not explain" in str(w.message) for w in caught)
+    assert not any("do not explain" in n for n in ps[0].notes)
+    # the second look at P01 used the line P02 showed
+    assert hints[-1][0] == "P01" and hints[-1][1] == pytest.approx(ps[1].beta_per_m)

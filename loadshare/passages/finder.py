@@ -582,7 +582,21 @@ def find_passages(tree, *, speed_tolerance_kmh=3.0, speed_tolerance_rel=0.07, **
                               speed_tolerance_rel=speed_tolerance_rel, **activity)
 
 
-def _find_passages(tree, *, speed_tolerance_kmh, speed_tolerance_rel, **activity):
+def _find_passages(tree, **kw):
+    # the first pass's warnings wait for the second (_with_hint_of_all): a
+    # passage it explains is not reported as left out of the ratios
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out, fixed = _first_and_second_pass(tree, **kw)
+    for w in caught:
+        text = str(w.message)
+        if any(text.startswith(f"passage {pid} (") and "do not explain the axles" in text for pid in fixed):
+            continue
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return out
+
+
+def _first_and_second_pass(tree, *, speed_tolerance_kmh, speed_tolerance_rel, **activity):
     sleepers = sleeper_channels(tree)
     if len(sleepers) < 2:
         raise InputError("campaign has fewer than two sleepers with displacement transducers")
@@ -622,7 +636,39 @@ def _find_passages(tree, *, speed_tolerance_kmh, speed_tolerance_rel, **activity
                                       beta_hint=_hint(out)))
     if not out:
         raise InputError("no train passage found in the displacement signals")
-    return out
+    return _with_hint_of_all(tree, sleepers, vehicles, out)
+
+
+def _with_hint_of_all(tree, sleepers, vehicles, out):
+    """Analyse again, with the influence line of every passage that the
+    vehicles explain, the passages they did not explain.  The first
+    passages of a campaign are analysed before any hint exists: where they
+    come first and their deconvolution rings (a secondary peak of 15 % of an
+    axle midway between two, from an influence line a little off), they
+    would stay unexplained although a later passage shows the track's line."""
+    hint = _hint(out)
+    fixed = []
+    if hint is None:
+        return out, fixed
+    for i, p in enumerate(out):
+        if p.status != "unexplained":
+            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            q = analyse_window(tree, sleepers, p.t_start_s, p.t_end_s, vehicles,
+                               consist=p.consist if p.source == "crew" else None,
+                               passage_id=p.passage, beta_hint=hint)
+        if q.status == "unexplained":
+            continue
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        fixed.append(p.passage)
+        q.source = p.source
+        q.speed_kmh_crew = p.speed_kmh_crew
+        q.notes = [n for n in p.notes if "do not explain the axles" not in n] + [
+            n for n in q.notes if n not in p.notes]
+        out[i] = q
+    return out, fixed
 
 
 def passages_dataset(passages: list[Passage]):
