@@ -12,9 +12,10 @@ format to a temporary folder, ingested, its passages found from the logs
 Some effects take a form the loop's library does not have, or did not
 when the case was written (a one-sided void, stiffening with an exponent
 other than 2, a random-walk drift, a drift that rises and falls back (a
-temperature cycle), wheel-flat impacts, a step in the
-support's stiffness along the track); six controls over seeds cover clean
-and sandy track.
+temperature cycle), a mount creeping as a logarithm of time, wheel-flat
+impacts, a step in the support's stiffness along the track, a support that
+scatters from sleeper to sleeper); six controls over seeds cover clean and
+sandy track.
 """
 from __future__ import annotations
 
@@ -59,6 +60,14 @@ CAMPAIGNS = [
      [{"effect": "support_stiffness", "profile": "linear", "gradient_per_m": 0.06}], 20),
     ("stiffness step (out of form)", "clean",
      [{"effect": "support_stiffness", "factors": {str(k): 0.7 for k in range(5, 21)}}], 21),
+    ("logarithmic creep drift (out of form)", "sandy",
+     [{"effect": "transducer_drift", "channel": "SDR2", "rate_mm_per_h": 1.5, "kind": "creep",
+       "time_constant_s": 1200.0}], 24),
+    # sleeper-to-sleeper scatter of the support (lognormal, 20 %), no smooth form
+    ("scattered sleeper stiffness (out of form)", "clean",
+     [{"effect": "support_stiffness", "factors": {"1": 1.07, "2": 1.0, "3": 0.9, "4": 0.63, "5": 1.0, "6": 1.2,
+                                                 "7": 1.23, "8": 0.9, "9": 1.56, "10": 1.48, "11": 0.96,
+                                                 "12": 0.97}}], 25),
 ]
 
 
@@ -108,6 +117,10 @@ def run(n_passages=6, n_wagons=2, only=None):
                      "rmse_after_mm": j.get("rmse_after_effects_mm", j["rmse_after_mm"]),
                      "noise_floor_mm": j["noise_floor_mm"],
                      "rmse_dynamic_mm": j.get("rmse_after_dynamic_load_mm") or float("nan"),
+                     # the generator's rails are the section's: a fitted EI here is the model's error
+                     "ei_factor": j["final_baseline"].get("EI_factor", 1.0),
+                     "ei_fitted": bool(j["final_baseline"].get("EI_fitted", False)),
+                     "ei_best_factor": j["final_baseline"].get("EI_best_factor"),
                      "loop_s": dt})
         print(f"{len(rows):2d}. {name}: {rows[-1]['found']}", file=sys.stderr, flush=True)
     return rows
@@ -115,14 +128,18 @@ def run(n_passages=6, n_wagons=2, only=None):
 
 def table(rows) -> str:
     head = ("| # | campaign | truth | found by the loop | RMSE before [mm] | RMSE after the effects [mm] | noise floor [mm] | "
-            "after / floor | with dynamic load, held out / floor | ingest + loop [s] |")
-    sep = "|---|---|---|---|---|---|---|---|---|---|"
+            "after / floor | with dynamic load, held out / floor | rails' EI / section's (profile's best) | "
+            "ingest + loop [s] |")
+    sep = "|---|---|---|---|---|---|---|---|---|---|---|"
     lines = [head, sep]
     for i, r in enumerate(rows, 1):
         lines.append(f"| {i} | {r['campaign']} ({r['section']}) | {r['truth']} | {r['found']} | "
                      f"{r['rmse_before_mm']:.4f} | {r['rmse_after_mm']:.4f} | {r['noise_floor_mm']:.4f} | "
                      f"{r['rmse_after_mm'] / r['noise_floor_mm']:.2f} | "
-                     f"{r['rmse_dynamic_mm'] / r['noise_floor_mm']:.2f} | {r['loop_s']:.1f} |")
+                     f"{r['rmse_dynamic_mm'] / r['noise_floor_mm']:.2f} | "
+                     f"{r['ei_factor']:.4f}{' fitted' if r['ei_fitted'] else ''} "
+                     f"({'not profiled' if r['ei_best_factor'] is None else format(r['ei_best_factor'], '.4f')}) | "
+                     f"{r['loop_s']:.1f} |")
     return "\n".join(lines)
 
 

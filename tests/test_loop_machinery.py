@@ -23,8 +23,9 @@ K0, KPAD, C0 = 6.0e7, 4.0e8, 6.0e4
 NOISE = 2e-6
 
 
-def campaign(effects=(), params=(), n_passages=4, seed=0, noise=NOISE):
-    """A small campaign simulated by the loop's own model (+ white noise)."""
+def campaign(effects=(), params=(), n_passages=4, seed=0, noise=NOISE, ei_factor=1.0):
+    """A small campaign simulated by the loop's own model (+ white noise),
+    on rails ``ei_factor`` times as stiff in bending as the handbook's."""
     rng = np.random.default_rng(seed)
     lay = axle_layout(["DF4", "C70E", "C70E"], {"DF4": DF4, "C70E": C70E})
     ch = paper_channels()
@@ -46,6 +47,7 @@ def campaign(effects=(), params=(), n_passages=4, seed=0, noise=NOISE):
     data = LoopData(ch, ps, [str(k) for k in range(1, 8)], -0.6 * np.arange(7), 0.6,
                     track_bending_stiffness("CHN60N"), rate)
     m = LoopModel(data)
+    m.set_bending_stiffness(ei_factor)
     theta = np.r_[np.log(K0), np.log(KPAD), C0, np.asarray(params, float)]
     Y = m.predict(theta, list(effects), ps)
     for p, y in zip(ps, Y):
@@ -326,3 +328,65 @@ def test_a_smooth_drift_is_screened_in_closed_form():
     u = np.linspace(-1, 1, 2001)
     d = sum(ci * np.polynomial.legendre.Legendre.basis(i + 1)(u) for i, ci in enumerate(c))
     assert eff.report(f.theta[3:], m)["range_mm"] == pytest.approx(1e3 * np.ptp(d), rel=0.01)
+
+
+
+@pytest.mark.parametrize("ei_factor", [1.0, 1.06])
+def test_the_rails_bending_stiffness_is_fitted_where_the_support_varies(ei_factor):
+    """Rails 6 % stiffer in bending than the handbook's spread each load
+    further over a support whose stiffness varies from sleeper to sleeper;
+    fitted on the handbook EI a shape error is left near every axle and the
+    pad bends to make up for it.  The profile gives the factor back (and 1
+    where the handbook is right) inside its interval, with the pad."""
+    from loadshare.loop.baseline import fit_theta, profile_bending_stiffness
+    from loadshare.loop.effects import StiffnessWave
+
+    w = StiffnessWave(LoopModel(campaign(n_passages=1)))
+    p = [0.3, 0.1, 1.0 / 3.0]
+    data = campaign([w], p, n_passages=3, seed=8, ei_factor=ei_factor)
+    m = LoopModel(data)
+    f = fit_theta(m, [w], np.r_[np.log(K0), np.log(KPAD), C0, p], list(range(6)), max_nfev=40)
+    if ei_factor != 1.0:
+        assert f.rmse > 1.1 * NOISE
+    g, rec = profile_bending_stiffness(m, [w], f, loads_known=True)
+    assert rec["factor"] == pytest.approx(ei_factor, abs=0.004)
+    assert m.EI == pytest.approx(rec["factor"] * data.EI)
+    lo, hi = rec["factor_interval_95"]
+    assert lo < ei_factor < hi
+    assert np.exp(g.theta[1]) == pytest.approx(KPAD, rel=0.03)
+    assert g.rmse < 1.01 * NOISE
+
+
+def test_the_handbook_bending_stiffness_stays_where_the_data_cannot_tell_it():
+    """On a uniform support the influence lines' width is EI over the
+    support's stiffness and the pad's share sets their depth: a 4 % stiffer
+    rail is made up by a softer pad to the noise floor, the profile is flat,
+    and the handbook EI is kept rather than a value the noise picks."""
+    from loadshare.loop.baseline import fit_theta, profile_bending_stiffness
+
+    data = campaign(n_passages=3, seed=8, ei_factor=1.04)
+    m = LoopModel(data)
+    f = fit_theta(m, [], np.r_[np.log(K0), np.log(KPAD), C0], [0, 1, 2], max_nfev=40)
+    assert f.rmse < 1.01 * NOISE
+    assert np.exp(f.theta[1]) < 0.9 * KPAD
+    g, rec = profile_bending_stiffness(m, [], f, loads_known=True)
+    assert rec["fitted"] is False and rec["factor"] == 1.0 and m.ei_factor == 1.0
+    assert g is f
+
+
+def test_a_stiffness_profile_is_screened_by_its_fit_not_as_a_drift():
+    """A smooth stiffness profile carries a basis over the sleepers, as a
+    smooth drift carries one over time; only the drift's is a channel's, to
+    be solved in closed form.  A profile planted through the model is
+    screened by its own fit and found again."""
+    from loadshare.loop.baseline import screen_fit
+    from loadshare.loop.effects import StiffnessProfile
+
+    prof = StiffnessProfile(LoopModel(campaign(n_passages=1)), basis="per_sleeper")
+    a = np.array([0.0, -0.1, 0.2, -0.4, 0.0, 0.15, 0.2])
+    data = campaign([prof], a, n_passages=2, seed=5)
+    m = LoopModel(data)
+    cand = StiffnessProfile(m, basis="per_sleeper")
+    f = screen_fit(m, [], np.r_[np.log(K0), np.log(KPAD), C0], cand, data.passages)
+    assert f.theta[3:] == pytest.approx(a, abs=0.02)
+    assert f.rmse < 1.05 * NOISE

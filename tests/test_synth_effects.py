@@ -97,6 +97,20 @@ def test_cycle_drift_starts_at_its_rate_and_spans_its_amplitude():
     assert d[7200] == pytest.approx(0.0, abs=1e-9)  # one period later
 
 
+def test_creep_drift_starts_at_its_rate_and_slows_as_a_logarithm():
+    t = np.arange(0.0, 7200.0, 0.5)
+    d = drift_signal(t, 1e-3, "creep", None, time_constant_s=1800.0)
+    assert d[0] == 0.0
+    assert (d[1] - d[0]) / 0.5 == pytest.approx(1e-3, rel=1e-3)
+    # slope rate T / (T + t): a quarter of the first at t = 3 T
+    assert (d[10801] - d[10799]) / 1.0 == pytest.approx(0.25e-3, rel=1e-3)
+    assert d[-1] == pytest.approx(1e-3 * 1800.0 * np.log1p((7200.0 - 0.5) / 1800.0), rel=1e-9)
+    with pytest.raises(InputError, match="time_constant_s"):
+        build_track(SynthConfig.preset("clean", n_passages=1, effects=[
+            {"effect": "transducer_drift", "channel": "CDL1", "rate_mm_per_h": 1, "kind": "creep",
+             "time_constant_s": -5}]))
+
+
 def test_bad_effect_parameters():
     with pytest.raises(InputError, match="kind"):
         build_track(SynthConfig.preset("clean", n_passages=1, effects=[

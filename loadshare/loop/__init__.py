@@ -22,7 +22,8 @@ import numpy as np
 
 from loadshare.errors import InputError
 
-from loadshare.loop.baseline import _dot, alternate_with_loads, fit_baseline, fit_theta, screen_fit, stack
+from loadshare.loop.baseline import (_dot, alternate_with_loads, fit_baseline, fit_theta, profile_bending_stiffness,
+                                     screen_fit, stack)
 from loadshare.loop.data import LoopData, from_tree
 from loadshare.loop.clocks import combined_offset
 from loadshare.loop.diagnostics import MM, diagnose, noise_floor
@@ -60,6 +61,9 @@ class LoopSettings:
     #: estimate the dynamic wheel load left in the final residual
     #: (:mod:`loadshare.loop.dynamic_load`)
     dynamic_load: bool = True
+    #: fit the rails' bending stiffness once the effects are in place
+    #: (:func:`loadshare.loop.baseline.profile_bending_stiffness`)
+    bending_stiffness: bool = True
 
 
 @dataclass
@@ -115,6 +119,9 @@ class LoopResult:
     #: the dynamic wheel load in the final residual
     #: (:meth:`loadshare.loop.dynamic_load.DynamicLoad.to_dict` with ``rail_seat_check``)
     dynamic_load: dict | None = None
+    #: the rails' fitted bending stiffness
+    #: (:func:`loadshare.loop.baseline.profile_bending_stiffness`), None where not fitted
+    bending_stiffness: dict | None = None
 
     @property
     def rmse_before_mm(self) -> float:
@@ -151,6 +158,11 @@ class LoopResult:
         tail = (f". RMSE {self.rmse_before_mm:.4f} mm before, {self.rmse_after_effects_mm:.4f} mm after"
                 + (" the effects" if self.dynamic_load else "")
                 + f"; noise floor {self.noise_floor_m * MM:.4f} mm.")
+        eb = self.bending_stiffness or {}
+        if eb.get("fitted"):
+            lo, hi = eb["factor_interval_95"]
+            tail += (f" The rails bend as {eb['factor']:.4f} times their section's EI ({lo:.4f} to {hi:.4f}), "
+                     f"{self.model.EI * 1e-6:.2f} MN m^2.")
         referred = [f for f in (self.clocks or {}).get("files", []) if f["significant"]]
         if referred:
             ref = self.clocks["reference"]
@@ -231,7 +243,16 @@ class LoopResult:
                          "c_kN_s_per_m": float(b[2] * 1e-3)},
             "final_baseline": {"k_kN_per_mm": float(np.exp(self.final.theta[0]) * 1e-6),
                                "k_pad_kN_per_mm": float(np.exp(self.final.theta[1]) * 1e-6),
-                               "c_kN_s_per_m": float(self.final.theta[2] * 1e-3)},
+                               "c_kN_s_per_m": float(self.final.theta[2] * 1e-3),
+                               "EI_MN_m2": float(self.model.EI * 1e-6),
+                               "EI_factor": float(self.model.ei_factor),
+                               "EI_fitted": bool((self.bending_stiffness or {}).get("fitted", False)),
+                               "EI_factor_interval_95": (self.bending_stiffness or {}).get("factor_interval_95"),
+                               "EI_best_factor": (self.bending_stiffness or {}).get(
+                                   "best_factor", float(self.model.ei_factor)
+                                   if (self.bending_stiffness or {}).get("fitted") else None),
+                               "EI_not_fitted_because": (self.bending_stiffness or {}).get("reason"),
+                               "EI_profile": (self.bending_stiffness or {}).get("tried")},
             "per_sleeper_rmse_before_mm": self.diagnostics_before["per_sleeper_rmse_mm"],
             "per_sleeper_rmse_after_mm": self.diagnostics_after["per_sleeper_rmse_mm"],
             "accepted": acc,
@@ -319,6 +340,17 @@ def _intervals(effect, fit, sl, tau, model):
                 lo_hi[0] = min(lo_hi[0], rep[k])
                 lo_hi[1] = max(lo_hi[1], rep[k])
     return out
+
+
+def _restate(steps, effects, fit, model):
+    """Every accepted step's parameters and intervals again from the final
+    ``fit`` (the loads, later effects, the rails' EI and the backward
+    elimination move them after a step is accepted)."""
+    tau = correlation_length(model.residuals(fit.theta, effects, model.data.passages)[0])
+    for s_, e, sl in zip(steps, effects, model.layout(effects)):
+        s_.params = e.report(fit.theta[sl], model)
+        if fit.cov is not None:
+            s_.intervals = _intervals(e, fit, sl, tau, model)
 
 
 def _hot_sleepers(data, R, n):
@@ -478,9 +510,6 @@ def _backward_elimination(model, effects, cur, steps, st, states):
         steps = steps[:i] + steps[i + 1:]
         states.drop(sl)
         cur = f
-    if removed and effects:
-        for s_, e, sl in zip(steps, effects, model.layout(effects)):
-            s_.params = e.report(cur.theta[sl], model)
     return effects, cur, steps, removed
 
 
@@ -632,7 +661,24 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
         if not accepted:
             break
 
+    bending = None
+    varies = [e for e in effects if e.stage == "stiffness"]
+    if st.bending_stiffness and not varies:
+        bending = {"factor": 1.0, "fitted": False,
+                   "reason": "no accepted effect varies the support along the track: there EI and the pad "
+                             "trade off, and what a profile finds is the model's error"}
+    elif st.bending_stiffness:
+        # the effects were chosen on the handbook EI; the rails' own is fitted
+        # with them in place, before any of them is weighed against the others
+        cur, bending = profile_bending_stiffness(model, effects, cur, loads_known=data.loads_known,
+                                                 tau=correlation_length(model.residuals(cur.theta, effects, P)[0]))
     effects, cur, steps, removed = _backward_elimination(model, effects, cur, steps, st, states)
+    # each step was reported on the fit it was accepted with; the loads, the
+    # later effects and the rails' EI have moved the model since
+    model._fitted_k0 = float(np.exp(cur.theta[0]))
+    model._fitted_kpad = float(np.exp(cur.theta[1]))
+    if steps:
+        _restate(steps, effects, cur, model)
     rejected += removed
     R1, _ = model.residuals(cur.theta, effects, P)
     Y1 = model.predict(cur.theta, effects, P)
@@ -662,7 +708,7 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     if len(offsets) == 1:
         offsets[0].referred = referred_time_offset(offsets[0].effect.where, offsets[0].params["offset_ms"], clocks)
     return LoopResult(data, model, base, cur, steps, noise, diag0, diag1, unexplained, sharing,
-                      R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected, clocks, dyn)
+                      R0, R1, Y0, Y1, time.perf_counter() - t_start, rejected, clocks, dyn, bending)
 
 
 from loadshare._callable import make_callable  # noqa: E402

@@ -6,7 +6,8 @@ The baseline is the linear, uniformly supported discrete beam of
 ``k0`` [N/m per sleeper, rail pad and ballast in series], the rail pad
 stiffness ``k_pad`` [N/m per sleeper] that sets how much of the rail's
 deflection the sleeper shares (``s = w - R / k_pad``; the rails' ``EI`` is
-the nominal one of the rail section), and the uniform viscous damping of the
+the rail section's, fitted at the end where the data fix it:
+:func:`profile_bending_stiffness`), and the uniform viscous damping of the
 supports ``c0`` [N s/m per sleeper] (every ballast bed damps; to first
 order it delays the quasi-static response by about ``c0 / k0``, which a
 purely elastic baseline would leave in every residual).  Parameters are fitted by non-linear least
@@ -101,7 +102,8 @@ def screen_fit(model, effects, theta, cand, passages, cache=None):
     """
     effs = effects + [cand]
     i0 = theta.size
-    if hasattr(cand, "basis"):
+    # (a stiffness profile has a ``basis`` too, over the sleepers, not a channel's time)
+    if getattr(cand, "closed_form_screen", False):
         return _screen_linear(model, effects, theta, cand, passages, cache)
     si = getattr(cand, "screen_index", None)
     if cand.n_params != 1 and si is None:
@@ -358,3 +360,96 @@ def refine_loads(model: LoopModel, theta, effects, passages=None, iterations=2, 
                         p.wheel_split = p.wheel_split - mean
                         model.forget(p)
     return worst
+
+
+def profile_bending_stiffness(model: LoopModel, effects, fit: Fit, *, loads_known: bool, tau: float = 1.0,
+                              step=0.04, span=0.3, tol=0.003, max_nfev=15, bic_threshold=10.0,
+                              max_halfwidth=0.02, min_change=0.01) -> tuple[Fit, dict]:
+    """The rails' bending stiffness as the track shows it, ``EI = f EI_nominal``.
+
+    The section's ``EI`` is a handbook value (``E`` taken as 206 or 210 GPa,
+    the rail worn or new, the fastenings' rotational restraint left out);
+    the influence lines' width depends on it and on the supports, and a few
+    per cent off leave a shape error at every sleeper near every axle that
+    no support effect and no load can take (the pad's share then bends to
+    compensate, wrongly).  ``u = log f`` is profiled: at each ``u`` every
+    parameter of ``fit`` is refitted (loads held), and the RSS ``g(u)`` is
+    minimised by successive parabolas through the three best points, from
+    ``u = 0, +-step``, within ``|u| <= span``, until the vertex moves less
+    than ``tol``.  The loads are then refined at the chosen ``f`` (when they
+    were estimated from the logs).  The 95 % interval of ``f`` comes from the
+    parabola's curvature ``a`` as the Gauss-Newton one:
+    ``sd(u) = sqrt(2 s^2 tau / a)``, ``s^2 = RSS / n``, inflated by the
+    residual's correlation length ``tau`` [samples].  ``f`` is taken only
+    where the data fix it: the change of the information criterion,
+    ``(n / tau) ln(RSS_f / RSS_1) + ln(n / tau)``, below ``-bic_threshold``
+    and the 95 % interval of ``u`` within ``+-max_halfwidth`` (on a uniform
+    support ``EI`` and the pad trade off and the profile is flat), and the
+    change at least ``min_change``: the interval is that of the model's fit,
+    narrower than the model's own errors make it (on the generator's
+    campaign with a void, whose rails are the section's, the profile takes
+    1.0048, 1.0045-1.0051), and a change under 1 % is inside what handbooks
+    differ by (E = 206 or 210 GPa); else the section's ``EI`` stays.  The
+    loop profiles only where an accepted effect varies the support's
+    stiffness along the track: under a uniform or a load-dependent support
+    the profile took the model's error for the rail (0.910 under the
+    generator's stiffening exponent of 3, 0.981 under its lateral
+    imbalance, on rails that are the section's).  Returns the fit at the
+    chosen ``f`` (the model is left set to it) and a record of the search.
+    """
+    P = model.data.passages
+    free = list(range(fit.theta.size))
+    f0 = model.ei_factor
+    pts = {0.0: fit}
+
+    def at(u):
+        model.set_bending_stiffness(f0 * np.exp(u))
+        near = min(pts, key=lambda v: abs(v - u))
+        return fit_theta(model, effects, pts[near].theta, free, P, max_nfev=max_nfev)
+
+    for u in (-step, step):
+        pts[u] = at(u)
+    for _ in range(6):
+        u3 = np.array(sorted(sorted(pts, key=lambda v: pts[v].rss)[:3]))
+        a, b, _c = np.polyfit(u3, [pts[v].rss for v in u3], 2)
+        if a > 0:
+            new = float(np.clip(-b / (2 * a), -span, span))
+        else:
+            # no minimum between the points: step on past the best one
+            ub = min(pts, key=lambda v: pts[v].rss)
+            new = float(np.clip(ub + (1.0 if ub >= 0 else -1.0) * 2 * step, -span, span))
+        if min(abs(new - v) for v in pts) < tol:
+            break
+        pts[new] = at(new)
+    u_best = min(pts, key=lambda v: pts[v].rss)
+    u3 = np.array(sorted(sorted(pts, key=lambda v: pts[v].rss)[:3]))
+    a = np.polyfit(u3, [pts[v].rss for v in u3], 2)[0]
+    tau = max(float(tau), 1.0)
+    sd = float(np.sqrt(2.0 * (pts[u_best].rss / max(pts[u_best].n, 1)) * tau / a)) if a > 0 else float("inf")
+    n_eff = fit.n / tau
+    d_bic = float(n_eff * np.log(pts[u_best].rss / fit.rss) + np.log(n_eff)) if u_best != 0.0 else 0.0
+    tried = [{"factor": float(f0 * np.exp(u)), "rmse_mm": float(pts[u].rmse * 1e3)} for u in sorted(pts)]
+    # on a uniform support the width of the influence lines is EI / k with
+    # the pad's share of the deflection: EI and the pad trade off and the
+    # profile is flat; EI is taken from the data only where they fix it
+    if not (d_bic < -bic_threshold and 1.96 * sd < max_halfwidth and abs(u_best) >= min_change):
+        model.set_bending_stiffness(f0)
+        # the profile's own best and interval are kept for the record
+        why = ("the information criterion does not favour it" if not d_bic < -bic_threshold else
+               "the profile is too flat to fix it" if not 1.96 * sd < max_halfwidth else
+               "the change is under what handbooks differ by")
+        return fit, {"factor": float(f0), "fitted": False, "delta_bic": d_bic, "reason": why,
+                     "best_factor": float(f0 * np.exp(u_best)),
+                     "factor_interval_95": [float(f0 * np.exp(u_best - 1.96 * sd)),
+                                            float(f0 * np.exp(u_best + 1.96 * sd))] if sd < 1.0 else None,
+                     "tried": tried}
+    model.set_bending_stiffness(f0 * np.exp(u_best))
+    best = pts[u_best]
+    if not loads_known:
+        best = alternate_with_loads(model, effects, best, free, rounds=3, iterations=1, max_nfev=20)
+    else:
+        best = fit_theta(model, effects, best.theta, free, P, max_nfev=20, want_cov=True)
+    record = {"factor": float(model.ei_factor), "fitted": True, "delta_bic": d_bic,
+              "factor_interval_95": [float(f0 * np.exp(u_best - 1.96 * sd)), float(f0 * np.exp(u_best + 1.96 * sd))],
+              "tried": tried}
+    return best, record

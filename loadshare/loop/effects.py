@@ -673,6 +673,8 @@ class SmoothDrift(_ChannelEffect):
     Linear in ``c``: the screen solves it in closed form (:meth:`basis`)."""
 
     name = "transducer_drift"
+    #: the screen fits ``c`` in closed form on this channel (``basis``)
+    closed_form_screen = True
 
     def __init__(self, channel, order=3):
         super().__init__(channel)

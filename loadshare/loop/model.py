@@ -67,7 +67,11 @@ class LoopModel:
         self.inst_model_idx = np.array([int(np.argmin(np.abs(self.x_model - x))) for x in x_inst])
         self.x_centre = float(np.mean(x_inst))
         self.beam = CondensedBeam(self.x_model, data.EI)
-        self.S0 = self.beam.S.copy()
+        #: the condensed beam at the rail section's nominal ``data.EI``
+        self.S_nominal = self.beam.S.copy()
+        self.S0 = self.S_nominal.copy()
+        #: the rails' bending stiffness relative to the nominal (see :meth:`set_bending_stiffness`)
+        self.ei_factor = 1.0
         self._label_idx = {lab: i for i, lab in enumerate(data.sleeper_labels)}
         self._chan_idx = {c.name: i for i, c in enumerate(data.channels)}
         self.chan_sleeper = np.array([self._label_idx[c.sleeper] for c in data.channels])
@@ -230,6 +234,20 @@ class LoopModel:
 
     def flexibility(self, theta, k):
         return np.linalg.inv(self.S0 + np.diag(k))
+
+    def set_bending_stiffness(self, factor: float) -> None:
+        """Take the rails' bending stiffness as ``factor`` times the nominal
+        ``data.EI``.  The condensed beam is linear in ``EI`` (every element
+        stiffness is, and the condensation's ratio ``K_cc^-1 K_cr`` is not
+        changed by a common factor), so ``S = factor S_nominal`` and the load
+        transfer table ``T`` stays as it is."""
+        self.ei_factor = float(factor)
+        self.S0 = self.ei_factor * self.S_nominal
+
+    @property
+    def EI(self) -> float:
+        """The rails' bending stiffness the model uses [N m^2] (both rails)."""
+        return float(self.data.EI * self.ei_factor)
 
     def k_pad(self, theta) -> float:
         """Rail-pad stiffness per sleeper (both rail seats) [N/m]."""

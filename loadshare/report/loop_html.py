@@ -119,15 +119,23 @@ DIAGNOSTICS = (("rmse_mm", "RMSE [mm]", 4), ("lr_asymmetry", "L/R gain asymmetry
 def context(result) -> dict:
     """What ``templates/loop.html.j2`` shows, as plain rows."""
     j = result.to_json()
-    b = j["baseline"]
+    b, fb = j["baseline"], j.get("final_baseline") or {}
     steps = [["baseline", "whole track",
               f"k = {T.sig(b['k_kN_per_mm'])} kN/mm, pad {T.sig(b['k_pad_kN_per_mm'])} kN/mm, "
-              f"c = {T.sig(b['c_kN_s_per_m'])} kN s/m", "", T.num(j["rmse_before_mm"], 4), "", ""]]
+              f"c = {T.sig(b['c_kN_s_per_m'])} kN s/m"
+              + (f", EI = {T.sig(b['EI_MN_m2'])} MN m² (the rail section's)" if "EI_MN_m2" in b else ""),
+              "", T.num(j["rmse_before_mm"], 4), "", ""]]
     for a in j["accepted"]:
         steps.append([a["effect"], T.where_text(a["where"]), "; ".join(T.params_text(a["params"], a["interval_95"])),
                       T.num(a["delta_bic"], 1), T.num(a["rmse_after_mm"], 4),
                       f"{T.num(a['heldout_rmse_before_mm'], 4)} → {T.num(a['heldout_rmse_after_mm'], 4)}",
                       f"{T.num(100 * a['cv_gain'], 1)} %"])
+    if fb.get("EI_fitted"):
+        lo, hi = fb["EI_factor_interval_95"]
+        steps.append(["rail bending stiffness", "whole track",
+                      f"EI = {T.sig(fb['EI_MN_m2'])} MN m², {T.num(fb['EI_factor'], 4)} × the section's "
+                      f"({T.num(lo, 4)}-{T.num(hi, 4)}); pad {T.sig(fb['k_pad_kN_per_mm'])} kN/mm",
+                      "", "", "", ""])
     d0, d1 = result.diagnostics_before, result.diagnostics_after
     diag = [[name, T.sig(d0[k], nd), T.sig(d1[k], nd)] for k, name, nd in DIAGNOSTICS]
     diag.append(["spectral lines [Hz]", ", ".join(T.num(f, 2) for f, _ in d0["spectral_lines_hz"]) or "none",

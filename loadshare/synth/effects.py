@@ -29,10 +29,12 @@ transducer_drift    ``channel``, ``rate_mm_per_s`` or ``rate_mm_per_h``
                     unit);
                     ``kind`` "linear" (``rate t``, t since campaign start),
                     "random_walk" (Wiener process, RMS ``rate sqrt(t/1 s)``)
-                    or "cycle" (a temperature cycle, ``rate P / (2 pi)
+                    "cycle" (a temperature cycle, ``rate P / (2 pi)
                     sin(2 pi t / P + phase)``: ``period_s`` P (3600),
-                    ``phase_rad`` (0), ``rate`` its slope at t = 0); see
-                    :func:`drift_signal`
+                    ``phase_rad`` (0), ``rate`` its slope at t = 0) or
+                    "creep" (a mount creeping logarithmically, ``rate T
+                    ln(1 + t / T)``: ``time_constant_s`` T (1800), ``rate``
+                    its slope at t = 0); see :func:`drift_signal`
 time_offset         ``offset_ms`` and ``module`` ("modA"|"modB"|"modC", every
                     passage) or ``log`` (one file, e.g. ``"run03_modB"``):
                     that module's clock reads ``true time + offset``
@@ -64,7 +66,8 @@ _ALLOWED = {
                           "wavelength_m", "phase_deg", "side"},
     "nonlinear_support": {"w_ref_mm", "n", "sleepers", "side"},
     "support_damping": {"factor", "extra_Ns_per_m", "sleeper", "side"},
-    "transducer_drift": {"channel", "rate_mm_per_s", "rate_mm_per_h", "rate_per_s", "kind", "period_s", "phase_rad"},
+    "transducer_drift": {"channel", "rate_mm_per_s", "rate_mm_per_h", "rate_per_s", "kind", "period_s", "phase_rad",
+                         "time_constant_s"},
     "time_offset": {"module", "log", "offset_ms"},
     "channel_gain": {"channel", "factor"},
     "lateral_imbalance": {"fraction"},
@@ -225,12 +228,15 @@ def parse_effects(effects, x_sleepers: np.ndarray, spacing: float, channels, n_p
             else:
                 rate = _num(i, e, "rate_per_s")
             kind = e.get("kind", "linear")
-            if kind not in ("linear", "random_walk", "cycle"):
-                _err(i, f"transducer_drift: kind must be 'linear', 'random_walk' or 'cycle', got {kind!r}", "kind")
+            if kind not in ("linear", "random_walk", "cycle", "creep"):
+                _err(i, "transducer_drift: kind must be 'linear', 'random_walk', 'cycle' or 'creep', "
+                     f"got {kind!r}", "kind")
             shape = {}
             if kind == "cycle":
                 shape = {"period_s": _num(i, e, "period_s", default=3600.0, positive=True),
                          "phase_rad": _num(i, e, "phase_rad", default=0.0)}
+            elif kind == "creep":
+                shape = {"time_constant_s": _num(i, e, "time_constant_s", default=1800.0, positive=True)}
             es.drifts.append((ch, rate, kind, i, shape))
         elif name == "time_offset":
             off = _num(i, e, "offset_ms") * 1e-3
@@ -276,12 +282,16 @@ def parse_effects(effects, x_sleepers: np.ndarray, spacing: float, channels, n_p
 
 
 def drift_signal(t_abs: np.ndarray, rate: float, kind: str, rng: np.random.Generator, t0: float = 0.0,
-                 w0: float = 0.0, period_s: float = 3600.0, phase_rad: float = 0.0) -> np.ndarray:
+                 w0: float = 0.0, period_s: float = 3600.0, phase_rad: float = 0.0,
+                 time_constant_s: float = 1800.0) -> np.ndarray:
     """Drift [channel unit] at absolute times ``t_abs`` [s since campaign start].
 
     ``linear``: ``rate * t``.  ``cycle``: a temperature cycle of period ``P``
     = ``period_s``, ``rate P / (2 pi) sin(2 pi t / P + phase_rad)`` (slope
-    ``rate`` at t = 0 for a zero phase).  ``random_walk``: a Wiener process
+    ``rate`` at t = 0 for a zero phase).  ``creep``: a transducer's mount
+    creeping, ``rate T ln(1 + t / T)`` with ``T`` = ``time_constant_s``
+    (slope ``rate`` at t = 0, ``rate T / (T + t)`` later: neither linear nor
+    settling to a level).  ``random_walk``: a Wiener process
     ``W`` with ``E[W(t)^2] = (rate * 1 s)^2 * t / 1 s`` (so ``rate`` is the
     RMS change in one second), sampled on the given (sorted) times.
     """
@@ -289,6 +299,8 @@ def drift_signal(t_abs: np.ndarray, rate: float, kind: str, rng: np.random.Gener
         return rate * t_abs
     if kind == "cycle":
         return rate * period_s / (2.0 * np.pi) * np.sin(2.0 * np.pi * t_abs / period_s + phase_rad)
+    if kind == "creep":
+        return rate * time_constant_s * np.log1p(np.maximum(t_abs, 0.0) / time_constant_s)
     dt = np.diff(t_abs, prepend=0.0)
     dt = np.maximum(dt, 0.0)
     return np.cumsum(rate * np.sqrt(dt) * rng.standard_normal(t_abs.size))
