@@ -229,6 +229,7 @@ class LoopResult:
                     off, span = combined_offset(mine)
                     acc[-1]["against_rail_seat_load_clock"] = {"offset_ms": off, "range_ms": span}
         b = self.baseline.theta
+        eb = self.bending_stiffness or {}
         return {
             "campaign": self.data.source,
             "rmse_before_mm": self.rmse_before_mm,
@@ -246,13 +247,12 @@ class LoopResult:
                                "c_kN_s_per_m": float(self.final.theta[2] * 1e-3),
                                "EI_MN_m2": float(self.model.EI * 1e-6),
                                "EI_factor": float(self.model.ei_factor),
-                               "EI_fitted": bool((self.bending_stiffness or {}).get("fitted", False)),
-                               "EI_factor_interval_95": (self.bending_stiffness or {}).get("factor_interval_95"),
-                               "EI_best_factor": (self.bending_stiffness or {}).get(
-                                   "best_factor", float(self.model.ei_factor)
-                                   if (self.bending_stiffness or {}).get("fitted") else None),
-                               "EI_not_fitted_because": (self.bending_stiffness or {}).get("reason"),
-                               "EI_profile": (self.bending_stiffness or {}).get("tried")},
+                               "EI_fitted": bool(eb.get("fitted", False)),
+                               "EI_factor_interval_95": eb.get("factor_interval_95"),
+                               "EI_best_factor": eb.get("best_factor", float(self.model.ei_factor)
+                                                        if eb.get("fitted") else None),
+                               "EI_not_fitted_because": eb.get("reason"),
+                               "EI_profile": eb.get("tried")},
             "per_sleeper_rmse_before_mm": self.diagnostics_before["per_sleeper_rmse_mm"],
             "per_sleeper_rmse_after_mm": self.diagnostics_after["per_sleeper_rmse_mm"],
             "accepted": acc,
@@ -342,11 +342,11 @@ def _intervals(effect, fit, sl, tau, model):
     return out
 
 
-def _restate(steps, effects, fit, model):
+def _restate(steps, effects, fit, tau, model):
     """Every accepted step's parameters and intervals again from the final
     ``fit`` (the loads, later effects, the rails' EI and the backward
-    elimination move them after a step is accepted)."""
-    tau = correlation_length(model.residuals(fit.theta, effects, model.data.passages)[0])
+    elimination move them after a step is accepted); ``tau`` the final
+    residual's correlation length [samples]."""
     for s_, e, sl in zip(steps, effects, model.layout(effects)):
         s_.params = e.report(fit.theta[sl], model)
         if fit.cov is not None:
@@ -677,12 +677,12 @@ def _run_loop(tree_or_path, settings, **kw) -> LoopResult:
     # later effects and the rails' EI have moved the model since
     model._fitted_k0 = float(np.exp(cur.theta[0]))
     model._fitted_kpad = float(np.exp(cur.theta[1]))
-    if steps:
-        _restate(steps, effects, cur, model)
     rejected += removed
     R1, _ = model.residuals(cur.theta, effects, P)
     Y1 = model.predict(cur.theta, effects, P)
     tau1 = correlation_length(R1)
+    if steps:
+        _restate(steps, effects, cur, tau1, model)
     diag1 = diagnose(data, Y1, R1, tau1)
     from loadshare.loop.report import unexplained_structure, corrected_sharing
 

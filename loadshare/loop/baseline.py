@@ -231,7 +231,8 @@ def _screen_linear(model, effects, theta, cand, passages, cache=None) -> Fit:
     least-squares ``p`` on the current residual of that channel, less the
     basis' mean (the channel's zero level is profiled anyway), in closed
     form; the returned fit is the residual at that ``p`` (with its timing)."""
-    R, _ = model.residuals(theta, effects, passages, sleeper_cache=cache if cand.stage == "channel" else None)
+    # a channel's effect: the sleepers' response is shared with the other screens
+    R, _ = model.residuals(theta, effects, passages, sleeper_cache=cache)
     c = model.channel_index(cand.channel)
     rows, cols = [], []
     for p, r in zip(passages, R):
@@ -246,8 +247,7 @@ def _screen_linear(model, effects, theta, cand, passages, cache=None) -> Fit:
         q, *_ = np.linalg.lstsq(B, y - y.mean(), rcond=None)
         q = np.clip(q, lo, hi)
     th = np.concatenate([theta, q])
-    v = stack(model.residuals(th, effects + [cand], passages,
-                              sleeper_cache=cache if cand.stage == "channel" else None)[0])
+    v = stack(model.residuals(th, effects + [cand], passages, sleeper_cache=cache)[0])
     return Fit(effects + [cand], th, _dot(v, v), int(v.size))
 
 
@@ -407,11 +407,15 @@ def profile_bending_stiffness(model: LoopModel, effects, fit: Fit, *, loads_know
         near = min(pts, key=lambda v: abs(v - u))
         return fit_theta(model, effects, pts[near].theta, free, P, max_nfev=max_nfev)
 
+    def parabola():
+        # the RSS's parabola through the three best points: (curvature, slope) coefficients
+        u3 = sorted(sorted(pts, key=lambda v: pts[v].rss)[:3])
+        return np.polyfit(u3, [pts[v].rss for v in u3], 2)[:2]
+
     for u in (-step, step):
         pts[u] = at(u)
     for _ in range(6):
-        u3 = np.array(sorted(sorted(pts, key=lambda v: pts[v].rss)[:3]))
-        a, b, _c = np.polyfit(u3, [pts[v].rss for v in u3], 2)
+        a, b = parabola()
         if a > 0:
             new = float(np.clip(-b / (2 * a), -span, span))
         else:
@@ -422,10 +426,10 @@ def profile_bending_stiffness(model: LoopModel, effects, fit: Fit, *, loads_know
             break
         pts[new] = at(new)
     u_best = min(pts, key=lambda v: pts[v].rss)
-    u3 = np.array(sorted(sorted(pts, key=lambda v: pts[v].rss)[:3]))
-    a = np.polyfit(u3, [pts[v].rss for v in u3], 2)[0]
+    a = parabola()[0]
     tau = max(float(tau), 1.0)
     sd = float(np.sqrt(2.0 * (pts[u_best].rss / max(pts[u_best].n, 1)) * tau / a)) if a > 0 else float("inf")
+    interval = [float(f0 * np.exp(u_best - 1.96 * sd)), float(f0 * np.exp(u_best + 1.96 * sd))] if sd < 1.0 else None
     n_eff = fit.n / tau
     d_bic = float(n_eff * np.log(pts[u_best].rss / fit.rss) + np.log(n_eff)) if u_best != 0.0 else 0.0
     tried = [{"factor": float(f0 * np.exp(u)), "rmse_mm": float(pts[u].rmse * 1e3)} for u in sorted(pts)]
@@ -439,10 +443,7 @@ def profile_bending_stiffness(model: LoopModel, effects, fit: Fit, *, loads_know
                "the profile is too flat to fix it" if not 1.96 * sd < max_halfwidth else
                "the change is under what handbooks differ by")
         return fit, {"factor": float(f0), "fitted": False, "delta_bic": d_bic, "reason": why,
-                     "best_factor": float(f0 * np.exp(u_best)),
-                     "factor_interval_95": [float(f0 * np.exp(u_best - 1.96 * sd)),
-                                            float(f0 * np.exp(u_best + 1.96 * sd))] if sd < 1.0 else None,
-                     "tried": tried}
+                     "best_factor": float(f0 * np.exp(u_best)), "factor_interval_95": interval, "tried": tried}
     model.set_bending_stiffness(f0 * np.exp(u_best))
     best = pts[u_best]
     if not loads_known:
@@ -450,6 +451,5 @@ def profile_bending_stiffness(model: LoopModel, effects, fit: Fit, *, loads_know
     else:
         best = fit_theta(model, effects, best.theta, free, P, max_nfev=20, want_cov=True)
     record = {"factor": float(model.ei_factor), "fitted": True, "delta_bic": d_bic,
-              "factor_interval_95": [float(f0 * np.exp(u_best - 1.96 * sd)), float(f0 * np.exp(u_best + 1.96 * sd))],
-              "tried": tried}
+              "factor_interval_95": interval, "tried": tried}
     return best, record

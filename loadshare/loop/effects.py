@@ -687,11 +687,15 @@ class SmoothDrift(_ChannelEffect):
         self.scale = (1e-5,) * self.order
         self.null = (0.0,) * self.order
 
+    def _legendre(self, model, t) -> np.ndarray:
+        """``P_i(u(t))`` (n_t, order) at the times ``t`` [s]."""
+        span = max(model.t_last - model.t_first, 1e-9)
+        u = 2.0 * (np.asarray(t, float) - model.t_first) / span - 1.0
+        return np.stack([np.polynomial.legendre.Legendre.basis(i)(u) for i in range(1, self.order + 1)], 1)
+
     def basis(self, model, passage) -> np.ndarray:
         """``P_i(u(t))`` (n_t, order) on ``passage``'s samples."""
-        span = max(model.t_last - model.t_first, 1e-9)
-        u = 2.0 * (passage.t - model.t_first) / span - 1.0
-        return np.stack([np.polynomial.legendre.Legendre.basis(i)(u) for i in range(1, self.order + 1)], 1)
+        return self._legendre(model, passage.t)
 
     def add(self, p, model, passage):
         out = np.zeros((passage.n_samples, model.n_channels))
@@ -699,10 +703,7 @@ class SmoothDrift(_ChannelEffect):
         return out
 
     def report(self, p, model):
-        t = np.linspace(model.t_first, model.t_last, 201)
-        span = max(model.t_last - model.t_first, 1e-9)
-        u = 2.0 * (t - model.t_first) / span - 1.0
-        d = sum(float(c) * np.polynomial.legendre.Legendre.basis(i + 1)(u) for i, c in enumerate(p))
+        d = self._legendre(model, np.linspace(model.t_first, model.t_last, 201)) @ np.asarray(p, float)
         out = {f"c{i + 1}_mm": float(c * 1e3) for i, c in enumerate(p)}
         out["range_mm"] = float((np.max(d) - np.min(d)) * 1e3)
         return out
